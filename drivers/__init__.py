@@ -1,0 +1,1 @@
+"""Real device backends, each implementing one ``hal.interfaces`` contract."""
