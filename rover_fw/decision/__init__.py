@@ -1,0 +1,1 @@
+"""Decision layer: from perception scores and odometry to motion commands."""
