@@ -1,0 +1,1 @@
+"""Perception frontend and its result type."""
