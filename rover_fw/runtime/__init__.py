@@ -1,0 +1,1 @@
+"""Runtime: the concurrent pipeline, safety supervisor, recorder and ground-station link."""
