@@ -83,3 +83,50 @@ supervisor:
   lidar_timeout_s: 0.5                  # no scan for this long -> hold (the kill-switch is blind)
   require_lidar: true                   # refuse to run without a LiDAR
   resume_clear_s: 0.5                   # a halt cause must be clear this long before motion resumes
+
+mixer:
+  # Motion mixer (docs/decision.md): column score D = sum_r w_r (nav - a_f fam - a_s lowstd), w_r ~ row_decay^r
+  row_decay: 0.7                        # weight of each farther tile row relative to the one below it (0..1]
+  familiarity_weight: 0.5               # a_f: how much a familiar (already seen) tile is avoided
+  std_low: 12.0                         # tile pixel std (0..255) below which a tile counts as feature-poor
+  std_penalty: 1.0                      # a_s: penalty of a tile with std 0, falling linearly to 0 at std_low
+  temperature: 0.2                      # softmax temperature over columns: lower steers to the best column harder
+  yaw_gain: 1.5                         # yaw rate (rad/s) per radian of steering bearing
+  centering_gain: 0.5                   # sideways (omni) or yaw (differential) pull toward the freer side
+  speed_fraction: 0.5                   # cruise speed as a fraction of throttle_cap x max rim speed
+  min_navigability: 0.0                 # forward speed is zero at or below this navigability of the chosen way
+  stale_perception_s: 1.5               # no perception newer than this -> navigate and target lock stop
+
+trap:
+  window_s: 5.0                         # trapped when travelled less than min_distance_m within this window
+  min_distance_m: 0.2
+  halt_timeout_s: 2.0                   # or when the supervisor's proximity halt is asserted this long
+  settle_s: 0.5                         # standstill in the trapped state before the recovery look-around
+
+look_around:
+  yaw_rate_rad_s: 0.8                   # turn rate of the 360 deg scan (CCW)
+  bin_deg: 10.0                         # heading bin width; must divide 360
+  sigma_deg: 20.0                       # Gaussian smoothing of the binned scores (circular)
+  deviation_reward: 0.5                 # k: score bonus k*|heading - trap heading|/pi after a trap
+  familiarity_weight: 0.5               # heading score = navigability - this x familiarity
+  max_candidates: 4                     # candidate headings C0, C1, ... kept
+  min_separation_deg: 30.0              # candidates closer than this to a better one are dropped
+  timeout_s: 30.0                       # the turn ends (with what it saw) after this long
+  heading_tolerance_deg: 8.0            # navigate turns to the chosen heading until within this
+  heading_gain: 2.0                     # yaw rate (rad/s) per radian of heading error while turning to it
+
+target_lock:
+  detect_threshold: 0.2                 # a frame sees the target when any tile's target score reaches this
+  detect_frames: 2                      # consecutive sighting frames before navigate/look-around lock on
+  lost_threshold: 0.1                   # below this in every tile the frame has lost the target (<= detect)
+  lost_timeout_s: 3.0                   # target lost this long -> back to navigate
+  success_threshold: 0.3                # success: a near-row target score at least this ...
+  success_frames: 5                     # ... in this many consecutive frames ...
+  success_range_m: null                 # ... and, when set and a forward range is known, range at most this
+  approach_speed_fraction: 0.3          # approach speed as a fraction of throttle_cap x max rim speed
+  yaw_gain: 2.0                         # yaw rate (rad/s) per radian of target bearing
+  search_yaw_rate_rad_s: 0.4            # turn toward the last bearing while the target is out of view
+
+ablation:
+  look_around: true                     # false: no look-around at all; start drives ahead, a trap fails the mission
+  familiarity_fixed: null               # a value in [0, 1] replaces every familiarity score (familiarity off)

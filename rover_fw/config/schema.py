@@ -132,6 +132,78 @@ class Supervisor(Section):
     resume_clear_s: NonNegative = 0.5
 
 
+Score = Annotated[float, Field(ge=-1, le=1)]
+
+
+class Mixer(Section):
+    """Motion mixer: per-tile scores -> body velocity (docs/decision.md has the formula)."""
+
+    row_decay: Annotated[float, Field(gt=0, le=1)] = 0.7
+    familiarity_weight: NonNegative = 0.5
+    std_low: NonNegative = 12.0
+    std_penalty: NonNegative = 1.0
+    temperature: Positive = 0.2
+    yaw_gain: Positive = 1.5
+    centering_gain: NonNegative = 0.5
+    speed_fraction: Fraction = 0.5
+    min_navigability: Annotated[float, Field(ge=-1, lt=1)] = 0.0
+    stale_perception_s: Positive = 1.5
+
+
+class Trap(Section):
+    window_s: Positive = 5.0
+    min_distance_m: Positive = 0.2
+    halt_timeout_s: Positive = 2.0
+    settle_s: NonNegative = 0.5
+
+
+class LookAround(Section):
+    yaw_rate_rad_s: Annotated[float, Field(gt=0, le=20)] = 0.8
+    bin_deg: Annotated[float, Field(ge=1, le=45)] = 10.0
+    sigma_deg: Annotated[float, Field(gt=0, le=180)] = 20.0
+    deviation_reward: NonNegative = 0.5
+    familiarity_weight: NonNegative = 0.5
+    max_candidates: Annotated[int, Field(ge=1, le=36)] = 4
+    min_separation_deg: Annotated[float, Field(ge=0, le=180)] = 30.0
+    timeout_s: Positive = 30.0
+    heading_tolerance_deg: Annotated[float, Field(gt=0, le=90)] = 8.0
+    heading_gain: Positive = 2.0
+
+    @model_validator(mode="after")
+    def _bins_fill_circle(self) -> LookAround:
+        bins = 360.0 / self.bin_deg
+        if abs(bins - round(bins)) > 1e-9:
+            raise ValueError(f"bin_deg {self.bin_deg} must divide 360 evenly")
+        return self
+
+
+class TargetLock(Section):
+    detect_threshold: Score = 0.2
+    detect_frames: Annotated[int, Field(ge=1, le=100)] = 2
+    lost_threshold: Score = 0.1
+    lost_timeout_s: Positive = 3.0
+    success_threshold: Score = 0.3
+    success_frames: Annotated[int, Field(ge=1, le=1000)] = 5
+    success_range_m: Positive | None = None
+    approach_speed_fraction: Fraction = 0.3
+    yaw_gain: Positive = 2.0
+    search_yaw_rate_rad_s: NonNegative = 0.4
+
+    @model_validator(mode="after")
+    def _hysteresis(self) -> TargetLock:
+        if self.lost_threshold > self.detect_threshold:
+            raise ValueError(
+                f"lost_threshold {self.lost_threshold} must not exceed "
+                f"detect_threshold {self.detect_threshold}"
+            )
+        return self
+
+
+class Ablation(Section):
+    look_around: bool = True
+    familiarity_fixed: Annotated[float, Field(ge=0, le=1)] | None = None
+
+
 class RoverConfig(Section):
     devices: Devices = Devices()
     esc: Esc = Esc()
@@ -143,6 +215,11 @@ class RoverConfig(Section):
     pipeline: Pipeline = Pipeline()
     prompts: Prompts = Prompts()
     supervisor: Supervisor = Supervisor()
+    mixer: Mixer = Mixer()
+    trap: Trap = Trap()
+    look_around: LookAround = LookAround()
+    target_lock: TargetLock = TargetLock()
+    ablation: Ablation = Ablation()
 
     @model_validator(mode="after")
     def _lidar_present(self) -> RoverConfig:
