@@ -1,0 +1,192 @@
+"""Mission report folder: trajectory over the map, state timeline, metrics in Markdown.
+
+Figures are drawn on ``matplotlib.figure.Figure`` objects (no pyplot state), so
+reports can be written from any thread without a display.
+
+Written at the end of every ``rover-fw run`` / ``rover-fw sim`` so a person can
+see what the rover did without opening the recording.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+
+STATE_COLOURS = {
+    "idle": "#9e9e9e",
+    "look_around": "#42a5f5",
+    "navigate": "#66bb6a",
+    "target_lock": "#ab47bc",
+    "trapped": "#ffa726",
+    "halted": "#ef5350",
+    "manual": "#8d6e63",
+    "done": "#26a69a",
+    "failed": "#212121",
+}
+
+
+@dataclass(frozen=True)
+class MapLayer:
+    """An occupancy grid to draw under the trajectory (row 0 = lowest y, as in ROS)."""
+
+    occupied: np.ndarray  # bool, rows x cols
+    resolution: float
+    origin: tuple[float, float]
+
+
+@dataclass
+class MissionSummary:
+    """Everything the report shows; filled by the runtime as the mission goes."""
+
+    target: str
+    perception_source: str
+    outcome: str  # "done" | "failed" | "aborted"
+    reason: str
+    duration_s: float
+    path_length_m: float
+    decision_delay_p50_s: float
+    decision_delay_p95_s: float
+    decisions_per_s: float
+    frames: int
+    trajectory: list[tuple[float, float, float, float]] = field(default_factory=list)  # t,x,y,yaw
+    transitions: list[tuple[float, str, str, str]] = field(default_factory=list)  # t,from,to,why
+    supervisor_events: list[tuple[float, str, str]] = field(default_factory=list)  # t,check,why
+    look_around_plots: list[str] = field(default_factory=list)  # file names in the folder
+    start: tuple[float, float] | None = None
+    target_xy: tuple[float, float] | None = None
+    contacts: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "done"
+
+
+def path_length(points: Sequence[tuple[float, float]]) -> float:
+    xy = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(xy) < 2:
+        return 0.0
+    return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+
+
+def _draw_trajectory(summary: MissionSummary, layer: MapLayer | None, out: Path) -> None:
+    fig = Figure(figsize=(7, 6), dpi=110)
+    ax = fig.subplots()
+    if layer is not None:
+        rows, cols = layer.occupied.shape
+        extent = (
+            layer.origin[0],
+            layer.origin[0] + cols * layer.resolution,
+            layer.origin[1],
+            layer.origin[1] + rows * layer.resolution,
+        )
+        ax.imshow(layer.occupied, cmap="Greys", origin="lower", extent=extent, alpha=0.8)
+    traj = np.asarray([(x, y) for _, x, y, _ in summary.trajectory]).reshape(-1, 2)
+    if len(traj):
+        ax.plot(traj[:, 0], traj[:, 1], "-", color="#1565c0", lw=1.6, label="trajectory")
+        ax.plot(*traj[0], "o", color="#2e7d32", ms=8, label="start")
+        ax.plot(*traj[-1], "s", color="#c62828", ms=7, label="end")
+        pad = 2.0
+        ax.set_xlim(traj[:, 0].min() - pad, traj[:, 0].max() + pad)
+        ax.set_ylim(traj[:, 1].min() - pad, traj[:, 1].max() + pad)
+    if summary.target_xy is not None:
+        ax.plot(*summary.target_xy, "*", color="#6d4c41", ms=16, label="target")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{summary.outcome}: {summary.target!r} ({summary.perception_source})")
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out)
+
+
+def _draw_timeline(summary: MissionSummary, out: Path) -> None:
+    fig = Figure(figsize=(8, 2.4), dpi=110)
+    ax = fig.subplots()
+    spans = summary.transitions
+    end = summary.duration_s
+    for i, (t, _, state, _) in enumerate(spans):
+        t_next = spans[i + 1][0] if i + 1 < len(spans) else end
+        ax.barh(0, max(t_next - t, 1e-3), left=t, color=STATE_COLOURS.get(state, "#cccccc"))
+    for t, check, _ in summary.supervisor_events:
+        ax.axvline(t, color="#b71c1c", lw=0.8, ls="--")
+        ax.text(t, 0.36, f" {check}", fontsize=6, va="top", color="#b71c1c")
+    seen = [s for s in STATE_COLOURS if any(to == s for _, _, to, _ in spans)]
+    handles = [Rectangle((0, 0), 1, 1, color=STATE_COLOURS[s]) for s in seen]
+    fig.legend(handles, seen, ncol=max(1, len(seen)), fontsize=7, loc="lower center", frameon=False)
+    ax.set_yticks([])
+    ax.set_ylim(-0.5, 0.5)
+    ax.set_xlim(0, max(end, 1e-3))
+    ax.set_xlabel("mission time [s]")
+    ax.set_title("state timeline", fontsize=9)
+    fig.subplots_adjust(left=0.03, right=0.98, top=0.85, bottom=0.42)
+    fig.savefig(out)
+
+
+def _fmt(value: float, unit: str = "", scale: float = 1.0, digits: int = 2) -> str:
+    return "n/a" if not math.isfinite(value) else f"{value * scale:.{digits}f}{unit}"
+
+
+def write_report(summary: MissionSummary, folder: Path, layer: MapLayer | None = None) -> Path:
+    """Write ``report.md``, ``trajectory.png``, ``timeline.png`` and ``summary.json``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    _draw_trajectory(summary, layer, folder / "trajectory.png")
+    _draw_timeline(summary, folder / "timeline.png")
+    (folder / "summary.json").write_text(json.dumps(asdict(summary), indent=1, default=float))
+    oracle_note = (
+        "\n> Perception: **oracle** (simulation-only scores derived from the renderer's "
+        "segmentation, with its error model), not CLIP.\n"
+        if summary.perception_source == "oracle"
+        else ""
+    )
+    rows = [
+        ("outcome", f"{summary.outcome} ({summary.reason})"),
+        ("target", summary.target),
+        ("perception", summary.perception_source),
+        ("mission time", _fmt(summary.duration_s, " s", digits=1)),
+        ("path length", _fmt(summary.path_length_m, " m")),
+        ("decision delay p50", _fmt(summary.decision_delay_p50_s, " ms", 1000, 1)),
+        ("decision delay p95", _fmt(summary.decision_delay_p95_s, " ms", 1000, 1)),
+        ("decisions per second", _fmt(summary.decisions_per_s, "", digits=1)),
+        ("frames", str(summary.frames)),
+        ("state transitions", str(len(summary.transitions))),
+        ("supervisor trips", str(len(summary.supervisor_events))),
+        ("wall contacts", str(summary.contacts)),
+    ]
+    rows += [(k, str(v)) for k, v in summary.extra.items()]
+    lines = [f"# Mission report: {summary.target}", oracle_note, "| metric | value |", "|---|---|"]
+    lines += [f"| {k} | {v} |" for k, v in rows]
+    lines += [
+        "",
+        "## Trajectory",
+        "",
+        "![trajectory](trajectory.png)",
+        "",
+        "## State timeline",
+        "",
+        "![timeline](timeline.png)",
+        "",
+    ]
+    if summary.look_around_plots:
+        lines += ["## Look-arounds", ""]
+        lines += [f"![look-around {i}]({name})" for i, name in enumerate(summary.look_around_plots)]
+        lines.append("")
+    if summary.transitions:
+        lines += ["## Transitions", "", "| t [s] | from | to | why |", "|---|---|---|---|"]
+        lines += [f"| {t:.2f} | {a} | {b} | {why} |" for t, a, b, why in summary.transitions]
+        lines.append("")
+    if summary.supervisor_events:
+        lines += ["## Supervisor trips", "", "| t [s] | check | reason |", "|---|---|---|"]
+        lines += [f"| {t:.2f} | {c} | {why} |" for t, c, why in summary.supervisor_events]
+        lines.append("")
+    report = folder / "report.md"
+    report.write_text("\n".join(lines))
+    return report
