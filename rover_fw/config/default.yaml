@@ -67,12 +67,26 @@ pipeline:
   precision: fp32                       # fp32, fp16 (CUDA) or int8 (ONNX dynamic quantisation)
   device: auto                          # cpu, cuda or auto (CUDA when available)
   control_rate_hz: 50                   # rate of the command loop feeding the supervisor
+  model_config_file: null               # open_clip model JSON (embed_dim, vision_cfg, text_cfg) for a custom architecture
+  tile_resize: shortest                 # tile -> encoder input: shortest (open_clip: resize short side, centre crop) or squash
 
 prompts:
   navigability: "builtin:navigability"  # prompt database: builtin:NAME or a YAML path
   target: null                          # target prompt database YAML; null -> generated from target_text
   target_text: null                     # e.g. "a brown teddy bear"; the CLI --target overrides it
   cache_dir: "~/.cache/rover-fw/text-embeddings"  # text embeddings keyed by model, weights and prompt
+  temperature: 100.0                    # tau of the positive/negative contrast score (CLIP's logit scale); large -> max wins
+
+familiarity:
+  # Places seen, as tile embeddings (no images); docs/perception.md has the formulas
+  threshold: 0.85                       # cosine at or above which a tile matches a known place (and is merged into it)
+  floor: 0.7                            # cosine at or below which a tile scores 0; the score ramps up to the threshold
+  merge: count                          # count (running mean over s merged views) or rolling (lambda average)
+  rolling_lambda: 0.2                   # weight of the new view in a rolling merge
+  capacity: 512                         # places kept at most; the weakest is evicted to admit a new one
+  half_life_s: 300.0                    # strength of a place halves after this long unseen; null: no decay
+  min_strength: 0.05                    # places whose strength decayed below this are forgotten
+  min_std: 4.0                          # tiles with pixel std (0..255) below this (blank walls) are not memorised
 
 supervisor:
   halt_distance_m: 0.35                 # LiDAR return closer than this along the motion -> halt

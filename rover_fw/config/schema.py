@@ -112,6 +112,8 @@ class Pipeline(Section):
     precision: Literal["fp32", "fp16", "int8"] = "fp32"
     device: Literal["cpu", "cuda", "auto"] = "auto"
     control_rate_hz: Annotated[float, Field(ge=1, le=500)] = 50.0
+    model_config_file: str | None = None
+    tile_resize: Literal["shortest", "squash"] = "shortest"
 
 
 class Prompts(Section):
@@ -119,6 +121,26 @@ class Prompts(Section):
     target: str | None = None
     target_text: str | None = None
     cache_dir: str = "~/.cache/rover-fw/text-embeddings"
+    temperature: Positive = 100.0
+
+
+class Familiarity(Section):
+    """Familiarity database of place embeddings (docs/perception.md has the formulas)."""
+
+    threshold: Annotated[float, Field(gt=-1, le=1)] = 0.85
+    floor: Annotated[float, Field(ge=-1, lt=1)] = 0.7
+    merge: Literal["count", "rolling"] = "count"
+    rolling_lambda: Fraction = 0.2
+    capacity: Annotated[int, Field(ge=1, le=1_000_000)] = 512
+    half_life_s: Positive | None = 300.0
+    min_strength: Annotated[float, Field(ge=0, lt=1)] = 0.05
+    min_std: NonNegative = 4.0
+
+    @model_validator(mode="after")
+    def _floor_below_threshold(self) -> Familiarity:
+        if self.floor >= self.threshold:
+            raise ValueError(f"floor {self.floor} must be below threshold {self.threshold}")
+        return self
 
 
 class Supervisor(Section):
@@ -214,6 +236,7 @@ class RoverConfig(Section):
     limits: Limits = Limits()
     pipeline: Pipeline = Pipeline()
     prompts: Prompts = Prompts()
+    familiarity: Familiarity = Familiarity()
     supervisor: Supervisor = Supervisor()
     mixer: Mixer = Mixer()
     trap: Trap = Trap()
