@@ -16,6 +16,10 @@ esc:
   node_id: 100                          # our DroneCAN node id (1..127)
   command_rate_hz: 50                   # fixed rate at which the newest command is re-sent (5..500)
   telemetry_timeout_s: 0.5              # a wheel whose status is older than this counts as lost
+  command_hold_s: 0.5                   # a command not renewed by send() for this long is replaced by zero throttle
+  vesc_pole_pairs: 7                    # VESC only: motor pole pairs, ERPM = motor rpm x pole pairs
+  bus_retry_min_s: 0.05                 # first wait before reopening a failed CAN bus (doubles per failure)
+  bus_retry_max_s: 2.0                  # longest wait between reopen attempts
 
 fc:
   attitude_rate_hz: 50                  # ATTITUDE rate requested with SET_MESSAGE_INTERVAL

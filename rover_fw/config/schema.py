@@ -49,11 +49,24 @@ class Esc(Section):
     node_id: Annotated[int, Field(ge=1, le=127)] = 100
     command_rate_hz: Annotated[float, Field(ge=5, le=500)] = 50.0
     telemetry_timeout_s: Positive = 0.5
+    command_hold_s: Positive = 0.5
+    vesc_pole_pairs: Annotated[int, Field(ge=1, le=100)] = 7
+    bus_retry_min_s: Positive = 0.05
+    bus_retry_max_s: Positive = 2.0
 
     @model_validator(mode="after")
     def _distinct_ids(self) -> Esc:
         if len(set(self.wheel_ids)) != 4:
             raise ValueError(f"wheel_ids must be four distinct ESC ids, got {self.wheel_ids}")
+        return self
+
+    @model_validator(mode="after")
+    def _retry_order(self) -> Esc:
+        if self.bus_retry_max_s < self.bus_retry_min_s:
+            raise ValueError(
+                f"bus_retry_max_s {self.bus_retry_max_s} is below bus_retry_min_s "
+                f"{self.bus_retry_min_s}"
+            )
         return self
 
 
