@@ -148,3 +148,35 @@ target_lock:
 ablation:
   look_around: true                     # false: no look-around at all; start drives ahead, a trap fails the mission
   familiarity_fixed: null               # a value in [0, 1] replaces every familiarity score (familiarity off)
+
+sim:                                    # the simulated world behind the sim devices (docs/sim.md)
+  render_backend: auto                  # egl (PyBullet EGL plugin, Mesa), tiny (TinyRenderer) or auto (EGL, else tiny)
+  time_step_s: 0.01                     # simulated seconds per world step (motion and collision sub-steps)
+  real_time_factor: 1.0                 # simulated seconds per wall second; 0 = as fast as the host allows
+  seed: 0                               # seeds every random choice of the world and the oracle error model
+  camera_rate_hz: 10.0                  # frames the sim camera renders per simulated second
+  camera_forward_m: 0.25                # lens ahead of the robot centre (keeps the robot body out of view)
+  lidar_height_m: 0.15                  # height of the simulated LiDAR's scan plane above the floor
+  robot_height_m: 0.25                  # height of the robot's collision cylinder (radius geometry.robot_radius_m)
+  wall_height_m: 2.0                    # occupied map cells are extruded this high
+  wall_cell_m: 0.05                     # finer maps are merged to the largest cell size not above this
+  unknown_cells: occupied               # unknown map cells become walls (occupied) or floor (free)
+  near_clip_m: 0.05                     # camera near plane
+  far_clip_m: 40.0                      # camera far plane; farther pixels have depth = this
+  clock_stall_timeout_s: 2.0            # a sim clock sleep returns after this many wall seconds without progress
+  max_contacts: 10000                   # collision contacts kept in world.contacts (the count goes on)
+  oracle:                               # sim-only perception from segmentation and depth, always labelled oracle
+    blocked_distance_m: 0.6             # nearest obstacle in a tile this close -> navigability -1
+    open_distance_m: 3.0                # ... this far or farther -> +1 (linear in between)
+    obstacle_percentile: 10.0           # percentile of the tile's obstacle depths taken as its nearest obstacle
+    min_obstacle_fraction: 0.02         # tiles with fewer obstacle pixels than this fraction count as open
+    target_min_fraction: 0.002          # a tile sees the target when this fraction of its pixels show it
+    target_full_fraction: 0.1           # ... and scores +1 at this fraction
+    target_max_distance_m: 8.0          # the target farther than this is not recognised
+    textureless_std: 10.0               # tile pixel std below this counts as a texture-less view
+    false_navigable_prob: 0.3           # error model: chance a texture-less wall tile is reported navigable
+    missed_target_prob: 0.1             # error model: chance a frame misses a visible target
+    score_noise_std: 0.05               # Gaussian noise added to every score (then clipped to [-1, 1])
+    descriptor_dim: 512                 # length of the unit place descriptors given to the familiarity middleware
+    descriptor_length_m: 1.5            # descriptors of viewed points this far apart have cosine exp(-1/2)
+    descriptor_heading_rad: 0.8         # ... and of view headings this far apart
