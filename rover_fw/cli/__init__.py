@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 from rover_fw import __version__
 
-COMMANDS = ("rover_fw.cli.config_cmd",)
+COMMANDS = ("rover_fw.cli.config_cmd", "rover_fw.cli.diagram_cmd")
 
 
 def build_parser() -> argparse.ArgumentParser:

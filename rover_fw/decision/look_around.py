@@ -1,0 +1,220 @@
+"""Look-around: a 360 deg turn on the FC heading that ranks the headings worth driving to.
+
+Each frame seen during the turn is binned by the heading each tile column looked
+at (the heading at the frame's capture time, interpolated from the FC heading
+history, so a frame that arrives late is still placed where it was taken). The
+binned scores are smoothed with a circular Gaussian, headings away from the trap
+heading earn the deviation reward ``k``, and target sightings rank first: the
+result is the candidate list C0, C1, ... of the paper's look-around figures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.signal import find_peaks
+
+from rover_fw.config.schema import LookAround as LookAroundSettings
+from rover_fw.decision.angles import column_bearings, difference, row_weights, wrap
+from rover_fw.perception.result import Perception
+
+FULL_TURN = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One heading worth driving to; lower index in the result = higher priority."""
+
+    heading: float  # rad in (-pi, pi], odometry/FC frame
+    score: float  # smoothed heading score plus the deviation reward
+    target: bool  # ranked first because the target was seen there
+    target_score: float  # best target score seen in its bin (nan: bin never seen)
+
+
+@dataclass(frozen=True)
+class LookAroundResult:
+    """Everything one look-around saw and decided, for the mission log and the polar plot."""
+
+    started: float
+    finished: float
+    start_heading: float
+    trap_heading: float | None
+    bin_centres: np.ndarray  # rad, [0, 2 pi)
+    raw: np.ndarray  # mean heading score per bin; nan where no tile looked
+    smoothed: np.ndarray  # circular Gaussian of raw (normalised convolution)
+    score: np.ndarray  # smoothed + deviation reward
+    target: np.ndarray  # best target score per bin; nan where no tile looked
+    candidates: tuple[Candidate, ...]
+    turned: float  # rad actually turned
+    frames: int
+    complete: bool  # False when the timeout ended the turn early
+
+    @property
+    def best(self) -> Candidate | None:
+        return self.candidates[0] if self.candidates else None
+
+
+def _circular_peaks(values: np.ndarray, distance: int) -> np.ndarray:
+    """Indices of local maxima of a circular array (plateaus give their middle)."""
+    n = len(values)
+    filled = np.where(np.isnan(values), -np.inf, values)
+    if not np.isfinite(filled).any():
+        return np.array([], dtype=int)
+    floor = float(filled[np.isfinite(filled)].min()) - 1.0
+    filled = np.where(np.isfinite(filled), filled, floor)
+    peaks, _ = find_peaks(np.concatenate([filled, filled, filled]), distance=max(distance, 1))
+    peaks = np.unique(peaks[(peaks >= n) & (peaks < 2 * n)] - n)
+    if len(peaks) == 0:  # flat: every bin is as good, take the first finite one
+        peaks = np.array([int(np.argmax(filled))])
+    return peaks
+
+
+def rank(
+    raw: np.ndarray,
+    target: np.ndarray,
+    settings: LookAroundSettings,
+    trap_heading: float | None,
+    detect_threshold: float,
+) -> tuple[np.ndarray, np.ndarray, tuple[Candidate, ...]]:
+    """Smooth, reward and rank the binned scores; returns (smoothed, score, candidates)."""
+    n = len(raw)
+    width = FULL_TURN / n
+    centres = (np.arange(n) + 0.5) * width
+    seen = ~np.isnan(raw)
+    sigma = math.radians(settings.sigma_deg) / width
+    num = gaussian_filter1d(np.where(seen, raw, 0.0), sigma, mode="wrap")
+    den = gaussian_filter1d(seen.astype(float), sigma, mode="wrap")
+    smoothed = np.full(n, np.nan)
+    np.divide(num, den, out=smoothed, where=den > 1e-6)
+    reward = np.zeros(n)
+    if trap_heading is not None:
+        away = np.abs([difference(c, trap_heading) for c in centres])
+        reward = settings.deviation_reward * away / math.pi
+    score = smoothed + reward
+
+    separation = math.radians(settings.min_separation_deg)
+    distance = round(separation / width)
+    chosen: list[Candidate] = []
+
+    def take(index: int, is_target: bool) -> None:
+        heading = wrap(float(centres[index]))
+        if len(chosen) >= settings.max_candidates or np.isnan(score[index]):
+            return
+        if any(abs(difference(heading, c.heading)) < separation for c in chosen):
+            return
+        chosen.append(Candidate(heading, float(score[index]), is_target, float(target[index])))
+
+    sighted = np.where(np.nan_to_num(target, nan=-np.inf) >= detect_threshold, target, np.nan)
+    for i in sorted(_circular_peaks(sighted, distance), key=lambda i: -sighted[i]):
+        if not np.isnan(sighted[i]):
+            take(int(i), True)
+    for i in sorted(_circular_peaks(score, distance), key=lambda i: -score[i]):
+        take(int(i), False)
+    return smoothed, score, tuple(chosen)
+
+
+class LookAroundScan:
+    """One look-around in progress: the turn command, the binning, and the result at the end."""
+
+    def __init__(
+        self,
+        settings: LookAroundSettings,
+        hfov_rad: float,
+        row_decay: float,
+        detect_threshold: float,
+    ) -> None:
+        self.settings = settings
+        self.hfov = hfov_rad
+        self.row_decay = row_decay
+        self.detect_threshold = detect_threshold
+        self.bins = round(360.0 / settings.bin_deg)
+        self.begin(0.0, 0.0)
+
+    def begin(self, now: float, heading: float | None, trap_heading: float | None = None) -> None:
+        """Start a new turn; ``heading`` None waits for the first FC heading."""
+        self.started = now
+        self.trap_heading = trap_heading
+        self.turned = 0.0
+        self.frames = 0
+        self.skipped = 0  # frames that came before any heading was known
+        self._times: list[float] = []
+        self._unwrapped: list[float] = []
+        self.start_heading = 0.0 if heading is None else wrap(heading)
+        if heading is not None:
+            self.observe_heading(now, heading)
+        self._sum = np.zeros(self.bins)
+        self._count = np.zeros(self.bins)
+        self._target = np.full(self.bins, -np.inf)
+
+    def observe_heading(self, stamp: float, heading: float) -> None:
+        """Feed the FC heading; the turn is measured on it, not on the commanded rate."""
+        if not self._unwrapped:
+            self.start_heading = wrap(heading)
+            self._times.append(stamp)
+            self._unwrapped.append(self.start_heading)
+            return
+        value = self._unwrapped[-1] + difference(heading, self._unwrapped[-1])
+        if stamp > self._times[-1]:
+            self._times.append(stamp)
+            self._unwrapped.append(value)
+        else:  # same or older stamp: update in place so no turn is lost
+            self._unwrapped[-1] = value
+        self.turned = max(self.turned, abs(value - self._unwrapped[0]))
+
+    def heading_at(self, stamp: float) -> float:
+        """FC heading at ``stamp``, interpolated (clamped at the ends of the history)."""
+        return wrap(float(np.interp(stamp, self._times, self._unwrapped)))
+
+    def add_frame(self, p: Perception) -> None:
+        """Bin one frame: each column's score goes to every bin its field of view covers."""
+        w = row_weights(p.rows, self.row_decay)
+        value = w @ (p.navigability - self.settings.familiarity_weight * p.familiarity)
+        target = p.target.max(axis=0)
+        if not self._unwrapped:
+            self.skipped += 1
+            return
+        heading = self.heading_at(p.stamp)
+        half = self.hfov / p.cols / 2.0
+        width = FULL_TURN / self.bins
+        centres = (np.arange(self.bins) + 0.5) * width
+        for bearing, v, t in zip(column_bearings(p.cols, self.hfov), value, target, strict=True):
+            look = heading + float(bearing)
+            offsets = np.abs([difference(c, look) for c in centres])
+            covered = offsets <= max(half, width / 2.0)
+            self._sum[covered] += v
+            self._count[covered] += 1
+            self._target[covered] = np.maximum(self._target[covered], t)
+        self.frames += 1
+
+    def done(self, now: float) -> bool:
+        return self.turned >= FULL_TURN or now - self.started >= self.settings.timeout_s
+
+    def yaw_rate(self) -> float:
+        return self.settings.yaw_rate_rad_s if self.turned < FULL_TURN else 0.0
+
+    def result(self, now: float) -> LookAroundResult:
+        seen = self._count > 0
+        raw = np.full(self.bins, np.nan)
+        np.divide(self._sum, self._count, out=raw, where=seen)
+        target = np.where(seen, self._target, np.nan)
+        smoothed, score, candidates = rank(
+            raw, target, self.settings, self.trap_heading, self.detect_threshold
+        )
+        return LookAroundResult(
+            started=self.started,
+            finished=now,
+            start_heading=self.start_heading,
+            trap_heading=self.trap_heading,
+            bin_centres=(np.arange(self.bins) + 0.5) * (FULL_TURN / self.bins),
+            raw=raw,
+            smoothed=smoothed,
+            score=score,
+            target=target,
+            candidates=candidates,
+            turned=self.turned,
+            frames=self.frames,
+            complete=self.turned >= FULL_TURN,
+        )

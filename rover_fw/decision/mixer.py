@@ -1,0 +1,86 @@
+"""Motion mixer: the per-tile scores of one frame -> a body velocity (the navigate behaviour).
+
+The paper's rule in numbers: prefer navigable, less familiar tiles, avoid
+feature-poor (low std) tiles whose scores are unreliable, and keep to the middle
+of the free space. The formula is in docs/decision.md; the names below follow it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hal.types import MotionCommand
+from rover_fw.config.schema import Geometry, Mixer
+from rover_fw.decision.angles import column_bearings, row_weights
+from rover_fw.perception.result import Perception
+
+
+@dataclass(frozen=True)
+class MixerTrace:
+    """Intermediate values of one mix, for the mission log and the tests."""
+
+    column_score: np.ndarray  # D_c
+    column_navigability: np.ndarray  # N_c
+    weights: np.ndarray  # softmax p_c
+    bearing: float  # theta*, rad, CCW positive
+    navigability: float  # g: navigability of the chosen way
+    balance: float  # beta in [-1, 1], positive: more free space on the left
+
+
+class MotionMixer:
+    """Scores -> (vx, vy, yaw rate); 3-DOF on an omni base, 2-DOF (vy = 0) on a differential one."""
+
+    def __init__(self, settings: Mixer, geometry: Geometry, cruise_speed: float) -> None:
+        self.settings = settings
+        self.omni = geometry.drive == "omni_x"
+        self.hfov = math.radians(geometry.camera_hfov_deg)
+        self.cruise_speed = cruise_speed
+        self.last_trace: MixerTrace | None = None
+
+    def tile_scores(self, p: Perception) -> np.ndarray:
+        """d = nav - a_f * fam - a_s * lowstd per tile."""
+        s = self.settings
+        if s.std_low > 0:
+            low_std = np.clip((s.std_low - p.std) / s.std_low, 0.0, 1.0)
+        else:
+            low_std = np.zeros_like(p.std, dtype=float)
+        return p.navigability - s.familiarity_weight * p.familiarity - s.std_penalty * low_std
+
+    def trace(self, p: Perception) -> MixerTrace:
+        s = self.settings
+        w = row_weights(p.rows, s.row_decay)
+        score = w @ self.tile_scores(p)
+        nav = w @ p.navigability
+        logits = (score - score.max()) / s.temperature
+        weights = np.exp(logits) / np.exp(logits).sum()
+        bearings = column_bearings(p.cols, self.hfov)
+        free = np.maximum(nav, 0.0)
+        left, right = free[bearings > 0].sum(), free[bearings < 0].sum()
+        balance = float((left - right) / (left + right)) if left + right > 0 else 0.0
+        return MixerTrace(
+            column_score=score,
+            column_navigability=nav,
+            weights=weights,
+            bearing=float(weights @ bearings),
+            navigability=float(weights @ nav),
+            balance=balance,
+        )
+
+    def mix(self, p: Perception, stamp: float) -> MotionCommand:
+        """The command for frame ``p``; the limiter still applies the throttle cap afterwards."""
+        s = self.settings
+        t = self.trace(p)
+        self.last_trace = t
+        go = np.clip((t.navigability - s.min_navigability) / (1.0 - s.min_navigability), 0.0, 1.0)
+        speed = self.cruise_speed * float(go) * max(math.cos(t.bearing), 0.0)
+        if self.omni:
+            vy = s.centering_gain * t.balance * speed
+            yaw_rate = s.yaw_gain * t.bearing
+        else:
+            vy = 0.0
+            column_width = self.hfov / p.cols
+            yaw_rate = s.yaw_gain * (t.bearing + s.centering_gain * t.balance * column_width)
+        return MotionCommand(vx=speed, vy=vy, yaw_rate=yaw_rate, stamp=stamp, source_stamp=p.stamp)

@@ -1,0 +1,111 @@
+"""Target lock: steer to the tile column that sees the target, approach, decide success.
+
+Success rule (docs/decision.md): the best target score of the near row is at
+least ``success_threshold`` in ``success_frames`` consecutive frames and, when
+``success_range_m`` is set and a forward range is known, that range is at most
+``success_range_m``. The target counts as lost when every tile of a frame
+scores below ``lost_threshold``; lost for ``lost_timeout_s`` ends the lock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hal.types import MotionCommand
+from rover_fw.config.schema import TargetLock as TargetLockSettings
+from rover_fw.decision.angles import column_bearings
+from rover_fw.perception.result import Perception
+
+
+class TargetSighting:
+    """Confirms a sighting: ``frames`` consecutive frames with a tile at or above ``threshold``."""
+
+    def __init__(self, threshold: float, frames: int) -> None:
+        self.threshold = threshold
+        self.frames = frames
+        self.streak = 0
+
+    def reset(self) -> None:
+        self.streak = 0
+
+    def update(self, p: Perception) -> bool:
+        self.streak = self.streak + 1 if float(p.target.max()) >= self.threshold else 0
+        return self.streak >= self.frames
+
+
+def target_bearing(p: Perception, hfov_rad: float, floor: float) -> float | None:
+    """Target bearing (rad, CCW positive): column centres weighted by score above ``floor``."""
+    excess = np.maximum(p.target.max(axis=0) - floor, 0.0)
+    if excess.sum() <= 0:
+        return None
+    return float(excess @ column_bearings(p.cols, hfov_rad) / excess.sum())
+
+
+@dataclass(frozen=True)
+class LockStep:
+    command: MotionCommand
+    success: bool = False
+    lost: bool = False
+    reason: str = ""
+
+
+class TargetLockBehaviour:
+    """Fed every tick; a new frame updates the steering, ``None`` keeps the last command."""
+
+    def __init__(
+        self, settings: TargetLockSettings, hfov_rad: float, approach_speed: float
+    ) -> None:
+        self.settings = settings
+        self.hfov = hfov_rad
+        self.approach_speed = approach_speed
+        self.begin(0.0)
+
+    def begin(self, now: float) -> None:
+        self.last_seen = now
+        self.last_bearing = 0.0
+        self.success_streak = 0
+        self._command = MotionCommand(stamp=now)
+
+    def _success(self, p: Perception, forward_range: float | None) -> bool:
+        s = self.settings
+        near = float(p.target[0].max())
+        self.success_streak = self.success_streak + 1 if near >= s.success_threshold else 0
+        in_range = (
+            s.success_range_m is None or forward_range is None or forward_range <= s.success_range_m
+        )
+        return self.success_streak >= s.success_frames and in_range
+
+    def update(self, now: float, p: Perception | None, forward_range: float | None) -> LockStep:
+        s = self.settings
+        if p is not None:
+            bearing = target_bearing(p, self.hfov, s.lost_threshold)
+            if bearing is not None:
+                self.last_seen = now
+                self.last_bearing = bearing
+                speed = self.approach_speed * max(math.cos(bearing), 0.0)
+                self._command = MotionCommand(
+                    vx=speed, yaw_rate=s.yaw_gain * bearing, stamp=now, source_stamp=p.stamp
+                )
+            else:
+                turn = math.copysign(s.search_yaw_rate_rad_s, self.last_bearing)
+                self._command = MotionCommand(yaw_rate=turn, stamp=now, source_stamp=p.stamp)
+            if self._success(p, forward_range):
+                near = float(p.target[0].max())
+                rng = "" if forward_range is None else f", forward range {forward_range:.2f} m"
+                return LockStep(
+                    MotionCommand(stamp=now, source_stamp=p.stamp),
+                    success=True,
+                    reason=f"near-row target {near:.2f} >= {s.success_threshold} "
+                    f"for {self.success_streak} frames{rng}",
+                )
+        unseen = now - self.last_seen
+        if unseen >= s.lost_timeout_s:
+            return LockStep(
+                MotionCommand(stamp=now),
+                lost=True,
+                reason=f"target not seen for {unseen:.1f} s (>= {s.lost_timeout_s} s)",
+            )
+        return LockStep(self._command)
