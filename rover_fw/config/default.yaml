@@ -180,3 +180,16 @@ sim:                                    # the simulated world behind the sim dev
     descriptor_dim: 512                 # length of the unit place descriptors given to the familiarity middleware
     descriptor_length_m: 1.5            # descriptors of viewed points this far apart have cosine exp(-1/2)
     descriptor_heading_rad: 0.8         # ... and of view headings this far apart
+
+gcs:
+  # Ground-station link: the rover as a MAVLink 2 ground rover (MAVProxy, QGroundControl); docs/gcs.md
+  endpoint: "udpout:127.0.0.1:14550"    # {udpin|udpout|tcp|tcpin}:HOST:PORT or serial:DEVICE:BAUD; null = no link
+  system_id: 1                          # our MAVLink system id on this link
+  component_id: 1                       # our component id (1 = autopilot, what ground stations target)
+  heartbeat_rate_hz: 1.0                # HEARTBEAT rate (0.2..50)
+  telemetry_rate_hz: 5.0                # SYS_STATUS, ATTITUDE, VFR_HUD, LOCAL_POSITION_NED, named values
+  signing_key: null                     # 64 hex digits or a key file (hex or 32 bytes); set -> unsigned commands rejected
+  link_id: 0                            # MAVLink 2 signing link id of our outgoing stream (0..255)
+  manual_timeout_s: 0.5                 # MANUAL_CONTROL older than this drives as zero (deadman)
+  manual_max_speed_m_s: 0.5             # full stick x or y: this speed (the throttle cap still applies)
+  manual_max_yaw_rate_rad_s: 1.0        # full stick r: this yaw rate

@@ -11,6 +11,7 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from hal.registry import parse_device
+from rover_fw.runtime.gcs.endpoint import parse_endpoint
 
 
 class Section(BaseModel):
@@ -290,6 +291,31 @@ class Sim(Section):
     oracle: OracleSettings = OracleSettings()
 
 
+def _gcs_endpoint(text: str) -> str:
+    parse_endpoint(text)  # raises EndpointError(ValueError) naming the accepted forms
+    return text
+
+
+def _signing_key(text: str) -> str:
+    digits = all(c in "0123456789abcdefABCDEF" for c in text)
+    if not text or (digits and len(text) != 64):
+        raise ValueError(f"a hex key needs exactly 64 hex digits (32 bytes), got {len(text)}")
+    return text
+
+
+class Gcs(Section):
+    endpoint: Annotated[str, AfterValidator(_gcs_endpoint)] | None = "udpout:127.0.0.1:14550"
+    system_id: Annotated[int, Field(ge=1, le=255)] = 1
+    component_id: Annotated[int, Field(ge=1, le=255)] = 1
+    heartbeat_rate_hz: Annotated[float, Field(ge=0.2, le=50)] = 1.0
+    telemetry_rate_hz: Annotated[float, Field(gt=0, le=100)] = 5.0
+    signing_key: Annotated[str, AfterValidator(_signing_key)] | None = None
+    link_id: Annotated[int, Field(ge=0, le=255)] = 0
+    manual_timeout_s: Positive = 0.5
+    manual_max_speed_m_s: Annotated[float, Field(gt=0, le=10)] = 0.5
+    manual_max_yaw_rate_rad_s: Annotated[float, Field(gt=0, le=20)] = 1.0
+
+
 class RoverConfig(Section):
     devices: Devices = Devices()
     esc: Esc = Esc()
@@ -307,6 +333,7 @@ class RoverConfig(Section):
     look_around: LookAround = LookAround()
     target_lock: TargetLock = TargetLock()
     ablation: Ablation = Ablation()
+    gcs: Gcs = Gcs()
     sim: Sim = Sim()
 
     @model_validator(mode="after")
