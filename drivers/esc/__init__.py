@@ -1,0 +1,1 @@
+"""Wheel ESC backends on a CAN bus: DroneCAN and VESC, sharing one bus supervisor."""

@@ -1,0 +1,108 @@
+"""A ``dronecan`` CAN driver that runs over a supervised :class:`CanLink`.
+
+dronecan's own python-can driver opens its bus itself (so the link cannot reopen
+it), calls ``flush_tx_buffer`` after each send (the ``virtual`` and
+``udp_multicast`` buses do not implement it), turns ``receive(timeout)`` seconds
+into milliseconds (``spin(t)`` then blocks ~1000x longer than asked), marks every
+frame extended and drops error frames silently. This adapter keeps dronecan's
+transfer layer and node, and gives the frames to it only after counting what a
+DroneCAN node must ignore: standard-id frames, remote frames, frames without a
+tail byte. The node is spun with ``spin(0)`` from one I/O thread; ``wait`` does the
+blocking part with a timeout in seconds.
+"""
+
+from __future__ import annotations
+
+import time
+
+import can
+from dronecan.driver.common import AbstractDriver, CANFrame
+
+from drivers.esc.can_link import CanLink
+from hal.interfaces import DeviceHealth
+
+#: Frames handed to the node per ``spin(0)``, so a flood cannot starve the command tick.
+DEFAULT_RX_BUDGET = 64
+
+
+class LinkDriver(AbstractDriver):
+    """dronecan ``AbstractDriver`` over a :class:`CanLink`, with a per-spin frame budget."""
+
+    def __init__(self, link: CanLink, health: DeviceHealth) -> None:
+        super().__init__()
+        self.link = link
+        self.health = health
+        self._pending: CANFrame | None = None
+        self._budget = DEFAULT_RX_BUDGET
+
+    def begin_spin(self, budget: int = DEFAULT_RX_BUDGET) -> None:
+        """Allow ``budget`` more frames to reach the node before ``receive`` says none."""
+        self._budget = budget
+
+    def wait(self, timeout: float) -> bool:
+        """Block up to ``timeout`` s for one usable frame and keep it for the next spin."""
+        if self._pending is not None:
+            return True
+        deadline = time.monotonic() + max(timeout, 0.0)
+        while True:
+            msg = self.link.recv(max(0.0, deadline - time.monotonic()))
+            if msg is None:
+                return False
+            frame = self._accept(msg)
+            if frame is not None:
+                self._pending = frame
+                return True
+            if time.monotonic() >= deadline:
+                return False
+
+    def receive(self, timeout: float | None = None) -> CANFrame | None:
+        """Next usable frame for the node; ``timeout`` in seconds (0: do not block)."""
+        if self._budget <= 0:
+            return None
+        frame, self._pending = self._pending, None
+        if frame is None:
+            limit = 0.0 if timeout is None else max(timeout, 0.0)
+            deadline = time.monotonic() + limit
+            while frame is None:
+                msg = self.link.recv(max(0.0, deadline - time.monotonic()))
+                if msg is None:
+                    return None
+                frame = self._accept(msg)
+        self._budget -= 1
+        self._rx_hook(frame)
+        return frame
+
+    def send_frame(self, frame: CANFrame) -> None:
+        """Transmit one dronecan frame; a bus that is down is counted by the link."""
+        if frame.canfd or len(frame.data) > 8:
+            self.health.error("tx_rejected", f"CAN FD frame of {len(frame.data)} bytes not sent")
+            return
+        msg = can.Message(
+            arbitration_id=frame.id,
+            is_extended_id=frame.extended,
+            data=bytes(frame.data),
+        )
+        if self.link.send(msg):
+            self._tx_hook(frame)
+
+    def close(self) -> None:
+        self.link.close()
+
+    def _accept(self, msg: can.Message) -> CANFrame | None:
+        """A frame dronecan can parse, or None with the reason counted."""
+        if not msg.is_extended_id:
+            self.health.count("foreign_frame")  # DroneCAN uses 29-bit ids only
+            return None
+        if msg.is_remote_frame:
+            self.health.error("bad_frame", f"remote frame id {msg.arbitration_id:#x}")
+            return None
+        if msg.is_fd or not 1 <= len(msg.data) <= 8:
+            self.health.error(
+                "bad_frame",
+                f"frame id {msg.arbitration_id:#x} with {len(msg.data)} data bytes "
+                "(DroneCAN needs 1..8 with the tail byte last)",
+            )
+            return None
+        return CANFrame(
+            msg.arbitration_id, bytearray(msg.data), True, ts_monotonic=time.monotonic()
+        )
