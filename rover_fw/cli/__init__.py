@@ -15,7 +15,13 @@ from collections.abc import Sequence
 
 from rover_fw import __version__
 
-COMMANDS = ("rover_fw.cli.config_cmd", "rover_fw.cli.diagram_cmd")
+COMMANDS = (
+    "rover_fw.cli.config_cmd",
+    "rover_fw.cli.diagram_cmd",
+    "rover_fw.cli.prompts_cmd",
+    "rover_fw.cli.model_cmd",
+    "rover_fw.cli.bench_cmd",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,101 @@
+"""``rover-fw bench``: run the benchmark suites and print a table of medians.
+
+A suite is a file ``tests/bench/test_bench_<suite>.py`` of the source tree
+(pytest-benchmark tests); a part adds its suite by adding such a file, nothing
+here changes. Benchmarks never assert on time: they measure, this prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+BENCH_DIR = Path(__file__).resolve().parents[2] / "tests" / "bench"
+PREFIX = "test_bench_"
+
+
+def suites(bench_dir: Path = BENCH_DIR) -> dict[str, Path]:
+    """Suite name -> file, from ``tests/bench/test_bench_<name>.py``."""
+    return {p.stem.removeprefix(PREFIX): p for p in sorted(bench_dir.glob(f"{PREFIX}*.py"))}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("bench", help="run the benchmarks and print their medians")
+    parser.add_argument("suite", nargs="*", help="suites to run (default: all); see --list")
+    parser.add_argument("--list", action="store_true", help="list the suites and exit")
+    parser.add_argument("-k", dest="keyword", help="only benchmarks matching this pytest -k")
+    parser.add_argument("--json", help="also keep pytest-benchmark's JSON here")
+    parser.add_argument("--markdown", help="also write the table to this Markdown file")
+    parser.set_defaults(func=_bench)
+
+
+def median_table(report: dict[str, Any]) -> str:
+    """Markdown table (suite, benchmark, median, IQR, rounds) from pytest-benchmark JSON."""
+    rows = ["| suite | benchmark | median (ms) | IQR (ms) | rounds |", "|---|---|---:|---:|---:|"]
+    for bench in report.get("benchmarks", []):
+        stats = bench["stats"]
+        suite = Path(bench["fullname"].split("::")[0]).stem.removeprefix(PREFIX)
+        rows.append(
+            f"| {suite} | {bench['name']} | {stats['median'] * 1e3:.2f} | "
+            f"{stats['iqr'] * 1e3:.2f} | {stats['rounds']} |"
+        )
+    machine = report.get("machine_info", {})
+    cpu = machine.get("cpu", {}).get("brand_raw", "unknown CPU")
+    rows.append("")
+    rows.append(
+        f"Machine: {cpu}, {machine.get('cpu', {}).get('count', '?')} cores; "
+        f"python {machine.get('python_version', '?')}."
+    )
+    return "\n".join(rows) + "\n"
+
+
+def _bench(args: argparse.Namespace) -> int:
+    found = suites()
+    if not found:
+        print(
+            f"error: no benchmark suites under {BENCH_DIR} (run from a source checkout)",
+            file=sys.stderr,
+        )
+        return 2
+    if args.list:
+        for name, path in found.items():
+            print(f"{name:<20} {path}")
+        return 0
+    unknown = [s for s in args.suite if s not in found]
+    if unknown:
+        print(
+            f"error: unknown suite(s) {', '.join(unknown)}; known: {', '.join(found)}",
+            file=sys.stderr,
+        )
+        return 2
+    files = [str(found[s]) for s in (args.suite or found)]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(args.json) if args.json else Path(tmp) / "bench.json"
+        cmd = [
+            sys.executable,
+            "-m",
+            "pytest",
+            *files,
+            "-q",
+            "--benchmark-only",
+            "--benchmark-enable",
+            f"--benchmark-json={out}",
+            "-p",
+            "no:cacheprovider",
+        ]
+        if args.keyword:
+            cmd += ["-k", args.keyword]
+        rc = subprocess.run(cmd, check=False).returncode
+        if not out.is_file():
+            print(f"error: the benchmarks produced no report (pytest exit {rc})", file=sys.stderr)
+            return rc or 1
+        table = median_table(json.loads(out.read_text(encoding="utf-8")))
+    print(table, end="")
+    if args.markdown:
+        Path(args.markdown).write_text(table, encoding="utf-8")
+    return rc
