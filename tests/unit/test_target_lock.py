@@ -1,0 +1,115 @@
+"""Target lock: sighting confirmation, steering to the target column, success rule, lost timeout."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rover_fw.config.schema import TargetLock
+from rover_fw.decision.target_lock import TargetLockBehaviour, TargetSighting, target_bearing
+from rover_fw.perception.result import Perception
+
+HFOV = math.radians(90.0)
+
+
+def seen(near: list[float], far: list[float] | None = None, stamp: float = 0.0) -> Perception:
+    target = np.array([near, far if far is not None else near], dtype=float)
+    return Perception(
+        navigability=np.full((2, 3), 0.5),
+        target=target,
+        familiarity=np.zeros((2, 3)),
+        std=np.full((2, 3), 50.0),
+        stamp=stamp,
+    )
+
+
+NOTHING = [-0.4, -0.4, -0.4]
+
+
+def behaviour(**settings: float | None) -> TargetLockBehaviour:
+    lock = TargetLockBehaviour(TargetLock(**settings), HFOV, approach_speed=0.6)
+    lock.begin(0.0)
+    return lock
+
+
+def test_sighting_needs_consecutive_frames() -> None:
+    s = TargetSighting(threshold=0.2, frames=2)
+    assert not s.update(seen([0.3, -0.4, -0.4]))
+    assert not s.update(seen(NOTHING))  # the streak breaks
+    assert not s.update(seen([0.3, -0.4, -0.4]))
+    assert s.update(seen([-0.4, 0.25, -0.4]))
+    s.reset()
+    assert s.streak == 0
+
+
+def test_bearing_is_the_score_weighted_column() -> None:
+    assert target_bearing(seen([0.5, -0.4, -0.4]), HFOV, 0.1) == pytest.approx(math.radians(30))
+    assert target_bearing(seen([-0.4, -0.4, 0.5]), HFOV, 0.1) == pytest.approx(math.radians(-30))
+    between = target_bearing(seen([0.5, 0.5, -0.4]), HFOV, 0.1)
+    assert between == pytest.approx(math.radians(15))
+    assert target_bearing(seen(NOTHING), HFOV, 0.1) is None
+
+
+@pytest.mark.parametrize(("near", "sign"), [([0.5, -0.4, -0.4], 1), ([-0.4, -0.4, 0.5], -1)])
+def test_steers_to_the_target_column(near: list[float], sign: int) -> None:
+    step = behaviour().update(0.1, seen(near, far=NOTHING), None)
+    assert math.copysign(1, step.command.yaw_rate) == sign
+    assert 0 < step.command.vx < 0.6  # slower while the target is off-centre
+
+
+def test_centred_target_is_approached_straight() -> None:
+    step = behaviour().update(0.1, seen([-0.4, 0.25, -0.4]), None)
+    assert step.command.yaw_rate == pytest.approx(0.0)
+    assert step.command.vx == pytest.approx(0.6)
+    assert not step.success and not step.lost
+
+
+def test_success_after_m_near_row_frames() -> None:
+    lock = behaviour(success_threshold=0.3, success_frames=3)
+    steps = [lock.update(0.1 * i, seen([-0.4, 0.5, -0.4]), None) for i in range(1, 4)]
+    assert [s.success for s in steps] == [False, False, True]
+    assert steps[-1].command.is_zero()
+    assert "0.50 >= 0.3 for 3 frames" in steps[-1].reason
+
+
+def test_far_row_sighting_is_not_success_and_a_gap_restarts_the_count() -> None:
+    lock = behaviour(success_threshold=0.3, success_frames=2)
+    assert not lock.update(0.1, seen(NOTHING, far=[-0.4, 0.6, -0.4]), None).success
+    assert not lock.update(0.2, seen(NOTHING, far=[-0.4, 0.6, -0.4]), None).success
+    assert not lock.update(0.3, seen([-0.4, 0.5, -0.4]), None).success
+    assert not lock.update(0.4, seen([-0.4, 0.2, -0.4]), None).success  # below threshold
+    assert not lock.update(0.5, seen([-0.4, 0.5, -0.4]), None).success
+    assert lock.update(0.6, seen([-0.4, 0.5, -0.4]), None).success
+
+
+def test_optional_range_condition() -> None:
+    lock = behaviour(success_frames=1, success_range_m=0.8)
+    assert not lock.update(0.1, seen([-0.4, 0.5, -0.4]), forward_range=1.5).success
+    step = lock.update(0.2, seen([-0.4, 0.5, -0.4]), forward_range=0.7)
+    assert step.success and "0.70 m" in step.reason
+    no_lidar = behaviour(success_frames=1, success_range_m=0.8)
+    assert no_lidar.update(0.1, seen([-0.4, 0.5, -0.4]), forward_range=None).success
+
+
+def test_lost_after_the_timeout_searching_toward_the_last_bearing() -> None:
+    lock = behaviour(lost_timeout_s=1.0, search_yaw_rate_rad_s=0.4)
+    lock.update(0.1, seen([-0.4, -0.4, 0.5]), None)  # last seen on the right
+    step = lock.update(0.5, seen(NOTHING), None)
+    assert step.command.vx == 0.0 and step.command.yaw_rate == pytest.approx(-0.4)
+    assert not step.lost
+    assert not lock.update(1.05, None, None).lost
+    lost = lock.update(1.1, None, None)
+    assert lost.lost and "1.0 s" in lost.reason and lost.command.is_zero()
+
+
+def test_no_new_frame_keeps_the_last_command() -> None:
+    lock = behaviour()
+    first = lock.update(0.1, seen([0.5, -0.4, -0.4]), None)
+    assert lock.update(0.15, None, None).command == first.command
+
+
+def test_hysteresis_is_validated() -> None:
+    with pytest.raises(ValueError, match="lost_threshold"):
+        TargetLock(detect_threshold=0.1, lost_threshold=0.2)
