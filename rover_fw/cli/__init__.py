@@ -21,6 +21,7 @@ COMMANDS = (
     "rover_fw.cli.prompts_cmd",
     "rover_fw.cli.model_cmd",
     "rover_fw.cli.bench_cmd",
+    "rover_fw.cli.teleop_cmd",
 )
 
 
