@@ -23,10 +23,13 @@ esc:
 
 fc:
   attitude_rate_hz: 50                  # ATTITUDE rate requested with SET_MESSAGE_INTERVAL
-  imu_rate_hz: 50                       # RAW_IMU / SCALED_IMU rate requested
+  imu_rate_hz: 50                       # rate requested for imu_message
   link_timeout_s: 1.5                   # no HEARTBEAT for this long -> link lost
   system_id: 1                          # MAVLink system id of the flight controller we talk to
   component_id: 191                     # our own MAVLink component id (191 = onboard computer)
+  imu_message: RAW_IMU                  # IMU message requested: RAW_IMU, SCALED_IMU (ArduPilot) or HIGHRES_IMU (PX4)
+  heartbeat_rate_hz: 1.0                # rate of our own HEARTBEAT (as MAV_TYPE_ONBOARD_CONTROLLER)
+  command_retries: 5                    # SET_MESSAGE_INTERVAL re-sent (1 s apart) until COMMAND_ACK, at most this often
 
 camera:
   width: 640                            # requested capture size in pixels
@@ -34,11 +37,23 @@ camera:
   fps: 15                               # requested frame rate
   color_order: rgb                      # channel order the pipeline works in: rgb or bgr
   reopen_after_s: 2.0                   # no frame for this long -> close and reopen the camera
+  reopen_after_failures: 5              # this many failed reads in a row (or end of a video file) -> reopen
+  open_timeout_s: 10.0                  # longest wait for the first open at start-up before it is an error
 
 lidar:
   mount_yaw_deg: 0.0                    # sensor forward axis relative to rover forward, CCW degrees
   min_range_m: 0.05                     # returns closer than this are the rover itself: ignored
   max_range_m: 12.0                     # returns farther than this are ignored
+  restart_after_s: 2.0                  # no valid packet for this long -> reopen the port and restart the scan
+  min_points_per_scan: 20               # a revolution with fewer points is dropped (resync debris)
+
+odometry:
+  wheel_rpm_std: 150.0                  # 1-sigma noise of one ESC's motor rpm (slip included) for the filter
+  heading_std_rad: 0.02                 # 1-sigma noise of the FC heading
+  yaw_rate_std_rad_s: 0.02              # 1-sigma noise of the FC yaw rate
+  accel_std_mps2: 1.0                   # process noise: unmodelled body acceleration
+  yaw_accel_std_rad_s2: 3.0             # process noise: unmodelled yaw acceleration
+  max_dt_s: 0.5                         # a gap between samples longer than this is not extrapolated
 
 geometry:
   drive: omni_x                         # omni_x (four omni wheels at 45 deg, 3 DOF) or differential (2 DOF)

@@ -77,6 +77,9 @@ class Fc(Section):
     link_timeout_s: Positive = 1.5
     system_id: Annotated[int, Field(ge=1, le=255)] = 1
     component_id: Annotated[int, Field(ge=0, le=255)] = 191
+    imu_message: Literal["RAW_IMU", "SCALED_IMU", "HIGHRES_IMU"] = "RAW_IMU"
+    heartbeat_rate_hz: Annotated[float, Field(ge=0.2, le=50)] = 1.0
+    command_retries: Annotated[int, Field(ge=1, le=100)] = 5
 
 
 class CameraSettings(Section):
@@ -85,12 +88,25 @@ class CameraSettings(Section):
     fps: Annotated[float, Field(gt=0, le=240)] = 15.0
     color_order: Literal["rgb", "bgr"] = "rgb"
     reopen_after_s: Positive = 2.0
+    reopen_after_failures: Annotated[int, Field(ge=1, le=1000)] = 5
+    open_timeout_s: Positive = 10.0
 
 
 class LidarSettings(Section):
     mount_yaw_deg: Annotated[float, Field(ge=-180, le=180)] = 0.0
     min_range_m: NonNegative = 0.05
     max_range_m: Positive = 12.0
+    restart_after_s: Positive = 2.0
+    min_points_per_scan: Annotated[int, Field(ge=1, le=10000)] = 20
+
+
+class OdometrySettings(Section):
+    wheel_rpm_std: Positive = 150.0
+    heading_std_rad: Positive = 0.02
+    yaw_rate_std_rad_s: Positive = 0.02
+    accel_std_mps2: Positive = 1.0
+    yaw_accel_std_rad_s2: Positive = 3.0
+    max_dt_s: Positive = 0.5
 
 
 class Geometry(Section):
@@ -322,6 +338,7 @@ class RoverConfig(Section):
     fc: Fc = Fc()
     camera: CameraSettings = CameraSettings()
     lidar: LidarSettings = LidarSettings()
+    odometry: OdometrySettings = OdometrySettings()
     geometry: Geometry = Geometry()
     limits: Limits = Limits()
     pipeline: Pipeline = Pipeline()
