@@ -4,9 +4,10 @@ The grid is rows x cols with tile row 0 the *near* band (bottom of the image) an
 column 0 the left, the order of every score grid in :class:`Perception`. Tiles are
 widened so neighbours share ``overlap`` of a tile's extent along their common axis
 (appendix "Frame Slicing Strategies": about 20% shared area keeps context on
-feature-poor surfaces). Each tile is resized straight from a view of the frame
-into one preallocated uint8 array, so the frame itself is never copied, and the
-colour order is taken care of while normalising (no RGB copy of a BGR frame).
+feature-poor surfaces). Each tile is resized from a view of the frame into one
+preallocated uint8 array following open_clip's inference transform (resize the
+short side, then centre crop), so the frame itself is never copied; the colour
+order is taken care of while normalising (no RGB copy of a BGR frame).
 """
 
 from __future__ import annotations
@@ -92,16 +93,32 @@ def tile_boxes(height: int, width: int, rows: int, cols: int, overlap: float) ->
     return np.asarray(boxes, dtype=np.int64)
 
 
-def crop_to_aspect(box: tuple[int, int, int, int], size: tuple[int, int]) -> tuple[int, ...]:
-    """Centre crop of ``box`` with the aspect of ``size`` (open_clip's resize-short + crop)."""
-    y0, y1, x0, x1 = box
-    h, w = y1 - y0, x1 - x0
-    scale = max(size[0] / h, size[1] / w)  # short side (relative to target) fills the input
-    ch = min(h, round(size[0] / scale))
-    cw = min(w, round(size[1] / scale))
-    top = y0 + (h - ch) // 2
-    left = x0 + (w - cw) // 2
-    return top, top + ch, left, left + cw
+def resize_plan(tile_h: int, tile_w: int, size: tuple[int, int]) -> tuple[int, int, int, int]:
+    """open_clip's ``shortest`` rule for one tile: (resized h, w, crop top, left).
+
+    torchvision's Resize(short side) + CenterCrop, done in that order (resize, then
+    crop) so the sub-pixel alignment matches open_clip's own transform exactly.
+    """
+    h_in, w_in = size
+    if h_in / tile_h >= w_in / tile_w:  # height is the short side relative to the input
+        new_h, new_w = h_in, max(w_in, int(h_in * tile_w / tile_h))
+    else:
+        new_h, new_w = max(h_in, int(w_in * tile_h / tile_w)), w_in
+    return new_h, new_w, round((new_h - h_in) / 2.0), round((new_w - w_in) / 2.0)
+
+
+def tile_std(tiles: np.ndarray) -> np.ndarray:
+    """Std of all pixel values (every channel) of each N x H x W x 3 tile, 0..255 scale.
+
+    From per-channel moments (cv2.meanStdDev), so no float copy of the tiles is made:
+    var = mean_c(var_c + mean_c^2) - mean_c(mean_c)^2 (channels have equal counts).
+    """
+    out = np.empty(len(tiles), dtype=np.float32)
+    for i, tile in enumerate(tiles):
+        mean, std = cv2.meanStdDev(tile)
+        m, v = mean.ravel(), std.ravel() ** 2
+        out[i] = np.sqrt(max(float(np.mean(v + m * m) - np.mean(m) ** 2), 0.0))
+    return out
 
 
 class Slicer:
@@ -119,29 +136,31 @@ class Slicer:
         self.overlap = overlap
         self.spec = spec or InputSpec()
         tile_boxes(64, 64, rows, cols, overlap)  # validate the grid now, not on the first frame
-        h, w = self.spec.size
         mean = np.asarray(self.spec.mean, dtype=np.float32)
         std = np.asarray(self.spec.std, dtype=np.float32)
         self._scale = (1.0 / (255.0 * std)).astype(np.float32)
         self._offset = (mean / std).astype(np.float32)
-        self._boxes: dict[tuple[int, int], list[tuple[int, ...]]] = {}
-        self._size = (w, h)  # cv2 order
+        self._plans: dict[tuple[int, int], list[tuple[int, ...]]] = {}
 
     @property
     def count(self) -> int:
         return self.rows * self.cols
 
-    def boxes(self, height: int, width: int) -> list[tuple[int, ...]]:
-        """Source regions (y0, y1, x0, x1) actually resized, after the crop rule."""
+    def plan(self, height: int, width: int) -> list[tuple[int, ...]]:
+        """Per tile: source box (y0, y1, x0, x1), resized (h, w) and crop (top, left)."""
         key = (height, width)
-        if key not in self._boxes:
-            grid = tile_boxes(height, width, self.rows, self.cols, self.overlap)
-            if self.spec.resize_mode == "shortest":
-                regions = [crop_to_aspect(tuple(int(v) for v in b), self.spec.size) for b in grid]
-            else:
-                regions = [tuple(int(v) for v in b) for b in grid]
-            self._boxes[key] = regions
-        return self._boxes[key]
+        if key not in self._plans:
+            h_in, w_in = self.spec.size
+            plans = []
+            for box in tile_boxes(height, width, self.rows, self.cols, self.overlap):
+                y0, y1, x0, x1 = (int(v) for v in box)
+                if self.spec.resize_mode == "shortest":
+                    rh, rw, top, left = resize_plan(y1 - y0, x1 - x0, self.spec.size)
+                else:
+                    rh, rw, top, left = h_in, w_in, 0, 0
+                plans.append((y0, y1, x0, x1, rh, rw, top, left))
+            self._plans[key] = plans
+        return self._plans[key]
 
     def resize_tiles(self, image: np.ndarray) -> np.ndarray:
         """N x H x W x 3 uint8 tiles in the image's own channel order."""
@@ -149,11 +168,17 @@ class Slicer:
             raise SlicerError(f"image must be HxWx3 uint8, got {image.shape} {image.dtype}")
         h, w = self.spec.size
         out = np.empty((self.count, h, w, 3), dtype=np.uint8)
-        for i, (y0, y1, x0, x1) in enumerate(self.boxes(image.shape[0], image.shape[1])):
-            view = image[y0:y1, x0:x1]
-            shrink = (y1 - y0) > h or (x1 - x0) > w
+        for i, (y0, y1, x0, x1, rh, rw, top, left) in enumerate(
+            self.plan(image.shape[0], image.shape[1])
+        ):
+            view = image[y0:y1, x0:x1]  # a view: the frame is never copied
+            shrink = (y1 - y0) > rh or (x1 - x0) > rw
             interp = cv2.INTER_AREA if shrink else cv2.INTER_CUBIC
-            cv2.resize(view, self._size, dst=out[i], interpolation=interp)
+            if (rh, rw) == (h, w):
+                cv2.resize(view, (w, h), dst=out[i], interpolation=interp)
+            else:
+                resized = cv2.resize(view, (rw, rh), interpolation=interp)
+                out[i] = resized[top : top + h, left : left + w]
         return out
 
     def normalise(self, tiles: np.ndarray, color_order: ColorOrder) -> np.ndarray:
@@ -169,6 +194,6 @@ class Slicer:
     def slice(self, frame: Frame) -> Tiles:
         """The encoder batch of ``frame`` and the std (0..255) of each tile's pixels."""
         tiles = self.resize_tiles(frame.image)
-        std = tiles.reshape(self.count, -1).std(axis=1).astype(np.float32)
+        std = tile_std(tiles)
         batch = self.normalise(tiles, ColorOrder(frame.color_order))
         return Tiles(batch, std, self.rows, self.cols, frame.stamp, frame.seq)
