@@ -1,0 +1,163 @@
+"""One PyBullet physics client in DIRECT mode and the renderer behind its camera.
+
+``egl`` loads PyBullet's EGL plugin (hardware OpenGL path, on Mesa llvmpipe
+where there is no GPU); ``tiny`` is PyBullet's built-in software TinyRenderer;
+``auto`` tries EGL and falls back to TinyRenderer when the plugin does not load
+or cannot render. Once the plugin is loaded it serves every ``getCameraImage``
+of the client, so the two are never mixed in one world.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import pkgutil
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+Backend = Literal["auto", "egl", "tiny"]
+
+log = logging.getLogger(__name__)
+
+
+class RenderBackendError(RuntimeError):
+    """The requested render backend cannot run on this machine."""
+
+
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Silence C-level stdout (the EGL plugin prints its GL strings there)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # pytest capture, no real fd
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+@dataclass(frozen=True)
+class CameraImage:
+    """One render: RGB, body id per pixel (-1 = nothing) and metric depth along the view axis."""
+
+    rgb: np.ndarray  # H x W x 3 uint8
+    seg: np.ndarray  # H x W int32
+    depth: np.ndarray  # H x W float32, metres; far plane where nothing was hit
+
+
+class Engine:
+    """Owns the PyBullet client: connect, pick the renderer, render, disconnect."""
+
+    def __init__(self, backend: Backend = "auto") -> None:
+        import pybullet
+
+        self.p: Any = pybullet
+        with quiet_stdout():
+            self.client = pybullet.connect(pybullet.DIRECT)
+        if self.client < 0:
+            raise RenderBackendError("pybullet.connect(DIRECT) failed")
+        self._plugin = -1
+        self._sizes: set[tuple[int, int]] = set()  # EGL prints its GL strings on each new size
+        self.backend: Literal["egl", "tiny"] = "tiny"
+        if backend in ("auto", "egl"):
+            why = self._load_egl()
+            if why is None:
+                self.backend = "egl"
+            elif backend == "egl":
+                self.close()
+                raise RenderBackendError(f"EGL renderer unavailable: {why}")
+            else:
+                log.info("EGL renderer unavailable (%s); using TinyRenderer", why)
+
+    def _load_egl(self) -> str | None:
+        """Load the plugin and prove it renders; the reason it cannot, or None."""
+        loader = pkgutil.get_loader("eglRenderer")
+        if loader is None or not hasattr(loader, "get_filename"):
+            return "pybullet's eglRenderer module is not installed"
+        with quiet_stdout():
+            plugin = self.p.loadPlugin(
+                loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client
+            )
+        if plugin < 0:
+            return "loadPlugin(eglRenderer) failed (no EGL display?)"
+        self._plugin = plugin
+        try:
+            with quiet_stdout():
+                self._raw(8, 8, np.eye(4), np.eye(4))
+        except Exception as exc:  # the plugin loaded but the driver cannot render
+            self._unload()
+            return f"test render failed: {exc}"
+        return None
+
+    def _unload(self) -> None:
+        if self._plugin >= 0:
+            with quiet_stdout():
+                self.p.unloadPlugin(self._plugin, physicsClientId=self.client)
+            self._plugin = -1
+
+    def _raw(self, width: int, height: int, view: np.ndarray, proj: np.ndarray) -> tuple:
+        renderer = (
+            self.p.ER_BULLET_HARDWARE_OPENGL if self._plugin >= 0 else self.p.ER_TINY_RENDERER
+        )
+        return self.p.getCameraImage(
+            width,
+            height,
+            viewMatrix=view.flatten(order="F").tolist(),
+            projectionMatrix=proj.flatten(order="F").tolist(),
+            renderer=renderer,
+            shadow=0,
+            physicsClientId=self.client,
+        )
+
+    def render(
+        self,
+        width: int,
+        height: int,
+        eye: tuple[float, float, float],
+        target: tuple[float, float, float],
+        *,
+        vfov_deg: float,
+        near: float,
+        far: float,
+    ) -> CameraImage:
+        """Render from ``eye`` looking at ``target`` (z up) with a vertical FOV."""
+        p = self.p
+        view = np.asarray(p.computeViewMatrix(eye, target, (0.0, 0.0, 1.0))).reshape(4, 4).T
+        proj = (
+            np.asarray(p.computeProjectionMatrixFOV(vfov_deg, width / height, near, far))
+            .reshape(4, 4)
+            .T
+        )
+        if self._plugin >= 0 and (width, height) not in self._sizes:
+            self._sizes.add((width, height))
+            with quiet_stdout():
+                _, _, rgba, zbuf, seg = self._raw(width, height, view, proj)
+        else:
+            _, _, rgba, zbuf, seg = self._raw(width, height, view, proj)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        z = np.asarray(zbuf, dtype=np.float64).reshape(height, width)
+        depth = (far * near / (far - (far - near) * z)).astype(np.float32)
+        mask = np.asarray(seg, dtype=np.int64).reshape(height, width)
+        body = np.where(mask < 0, -1, mask & ((1 << 24) - 1)).astype(np.int32)
+        return CameraImage(np.ascontiguousarray(rgb), body, depth)
+
+    def close(self) -> None:
+        """Disconnect; idempotent."""
+        if self.client < 0:
+            return
+        self._unload()
+        with quiet_stdout(), contextlib.suppress(Exception):
+            self.p.disconnect(physicsClientId=self.client)
+        self.client = -1
