@@ -22,6 +22,7 @@ from rover_fw.decision.angles import column_bearings, difference, row_weights, w
 from rover_fw.perception.result import Perception
 
 FULL_TURN = 2.0 * math.pi
+MIN_SUPPORT = 0.1  # least smoothed weight of seen bins for a smoothed value to count
 
 
 @dataclass(frozen=True)
@@ -87,8 +88,8 @@ def rank(
     sigma = math.radians(settings.sigma_deg) / width
     num = gaussian_filter1d(np.where(seen, raw, 0.0), sigma, mode="wrap")
     den = gaussian_filter1d(seen.astype(float), sigma, mode="wrap")
-    smoothed = np.full(n, np.nan)
-    np.divide(num, den, out=smoothed, where=den > 1e-6)
+    smoothed = np.full(n, np.nan)  # stays unknown farther than about 2 sigma from any seen bin
+    np.divide(num, den, out=smoothed, where=den >= MIN_SUPPORT)
     reward = np.zeros(n)
     if trap_heading is not None:
         away = np.abs([difference(c, trap_heading) for c in centres])

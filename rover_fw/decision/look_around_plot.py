@@ -54,7 +54,7 @@ def _draw(ax: plt.Axes, r: LookAroundResult) -> None:
         bottom=BASE,
         color=colours,
         alpha=0.55,
-        label="heading score (binned)",
+        label="binned score (blue free, red blocked)",
     )
     closed = np.append(r.bin_centres, r.bin_centres[0])
     ax.plot(
@@ -86,7 +86,8 @@ def _draw(ax: plt.Axes, r: LookAroundResult) -> None:
             ax.plot([c.heading], [BASE * 1.9], marker="*", ms=16, color="goldenrod")
     for i, c in enumerate(r.candidates):
         colour = "goldenrod" if c.target else "tab:green"
-        ax.plot([c.heading, c.heading], [0, BASE * 2], ls="--", color=colour, lw=1.4)
+        label = "candidates C0, C1, ... (gold: target seen)" if i == 0 else None
+        ax.plot([c.heading, c.heading], [0, BASE * 2], ls="--", color=colour, lw=1.4, label=label)
         ax.annotate(
             f"C{i}",
             (c.heading, BASE * 2.05),

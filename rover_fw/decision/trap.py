@@ -56,7 +56,7 @@ class TrapDetector:
             if moved < s.min_distance_m:
                 return TrapVerdict(
                     "distance",
-                    f"travelled {moved:.2f} m in the last {now - t0:.1f} s "
+                    f"travelled {moved:.3f} m in the last {now - t0:.1f} s "
                     f"(< {s.min_distance_m} m in {s.window_s} s)",
                 )
         return None

@@ -280,7 +280,7 @@ def test_no_progress_while_navigating_is_a_trap() -> None:
     rig.until(TRAPPED, move=False)
     record = rig.last()
     assert (record.source, record.trigger) == (NAVIGATE, "trap")
-    assert "travelled 0.00 m" in record.reason
+    assert "travelled 0.000 m" in record.reason
     assert record.time - entered == pytest.approx(5.0, abs=0.15)
     assert rig.tick().is_zero()
 

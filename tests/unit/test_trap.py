@@ -89,4 +89,4 @@ def test_reason_names_the_numbers() -> None:
     feed(det, speed=0.0, until=4.9)
     verdict = det.update(5.0, 0.05, False)
     assert verdict is not None
-    assert "0.05 m" in verdict.reason and "5.0 s" in verdict.reason
+    assert "0.050 m" in verdict.reason and "5.0 s" in verdict.reason
