@@ -9,6 +9,11 @@ STAMP  := $(VENV)/.installed
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[clip,sim,dev]"
+	@# graphviz's dot draws the state diagram (rover-fw diagram); installed here when root
+	@command -v dot >/dev/null || { if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; \
+	  then apt-get update -qq && apt-get install -y -qq graphviz >/dev/null \
+	  || echo "warning: could not install graphviz; rover-fw diagram needs it"; \
+	  else echo "note: install the Debian package graphviz (dot) for rover-fw diagram"; fi; }
 	touch $(STAMP)
 
 test: $(STAMP)
