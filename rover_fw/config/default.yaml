@@ -116,6 +116,19 @@ supervisor:
   lidar_timeout_s: 0.5                  # no scan for this long -> hold (the kill-switch is blind)
   require_lidar: true                   # refuse to run without a LiDAR
   resume_clear_s: 0.5                   # a halt cause must be clear this long before motion resumes
+  brake_decel_m_s2: 2.0                 # deceleration assumed for the braking distance added to the corridor
+  lidar_min_valid_fraction: 0.05        # fewer valid returns than this fraction of beams -> blind -> hold
+
+recorder:
+  # One MCAP file per mission (Foxglove-readable JSON channels; docs/safety.md)
+  enabled: true                         # write a recording for every mission
+  folder: recordings                    # where the .mcap files go (relative to the working directory)
+  jpeg_quality: 80                      # camera frames are stored as JPEG at this quality (1..100)
+  chunk_size_bytes: 65536               # a chunk is closed once it holds this many bytes
+  flush_interval_s: 0.5                 # and at least this often, so a crash loses at most this much
+  fsync: true                           # fsync after each flush so a power cut keeps the flushed data
+  queue_size: 1024                      # messages waiting for the writer thread; beyond it they are dropped, counted
+  max_pending_frames: 4                 # camera frames waiting at most; more are dropped first (they are big)
 
 mixer:
   # Motion mixer (docs/decision.md): column score D = sum_r w_r (nav - a_f fam - a_s lowstd), w_r ~ row_decay^r

@@ -182,6 +182,21 @@ class Supervisor(Section):
     lidar_timeout_s: Positive = 0.5
     require_lidar: bool = True
     resume_clear_s: NonNegative = 0.5
+    brake_decel_m_s2: Positive = 2.0
+    lidar_min_valid_fraction: Annotated[float, Field(ge=0, le=1)] = 0.05
+
+
+class Recorder(Section):
+    """Mission recording (MCAP, docs/safety.md says how to view one in Foxglove)."""
+
+    enabled: bool = True
+    folder: str = "recordings"
+    jpeg_quality: Annotated[int, Field(ge=1, le=100)] = 80
+    chunk_size_bytes: Annotated[int, Field(ge=1024, le=64 * 1024 * 1024)] = 65536
+    flush_interval_s: Positive = 0.5
+    fsync: bool = True
+    queue_size: Annotated[int, Field(ge=8, le=1_000_000)] = 1024
+    max_pending_frames: Annotated[int, Field(ge=1, le=1000)] = 4
 
 
 Score = Annotated[float, Field(ge=-1, le=1)]
@@ -345,6 +360,7 @@ class RoverConfig(Section):
     prompts: Prompts = Prompts()
     familiarity: Familiarity = Familiarity()
     supervisor: Supervisor = Supervisor()
+    recorder: Recorder = Recorder()
     mixer: Mixer = Mixer()
     trap: Trap = Trap()
     look_around: LookAround = LookAround()

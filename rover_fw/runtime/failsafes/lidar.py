@@ -1,0 +1,226 @@
+"""The LiDAR kill-switch (paper appendix "Usage of 2D LiDAR"): halt when the commanded
+motion would hit something. The LiDAR is never a navigation input.
+
+Two checks so their reasons and resume rules stay apart:
+
+- :class:`LidarHealth`: the kill-switch is blind (no scan, stale scan, malformed
+  scan, too few valid returns) -> hold, whatever the command.
+- :class:`LidarProximity`: a return lies in the corridor the commanded translation
+  sweeps, or inside the footprint while the command rotates -> halt.
+
+Corridor: the rover is a disc of radius ``R = robot_radius + margin``. A translation
+along unit vector ``u`` sweeps the band ``|lateral| <= R`` ahead of the centre; a
+return in it halts when its distance along ``u`` is at most ``R + reach``, where
+``reach = halt_distance + v*(period + scan_age) + v^2 / (2*brake_decel)``: the clearance
+asked for, plus the travel before this halt acts (one control period and the scan's
+age) and the braking distance. Returns behind the centre do not block moving away,
+so the rover can always back out. Rotation in place sweeps only the disc itself, so
+it halts only for a return inside ``R``. The corridor is a straight band even when
+the command also turns: it is re-evaluated every control period, which bounds the
+error to one period of curvature.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hal.interfaces import DeviceHealth
+from hal.types import LaserScan
+from rover_fw.runtime.failsafes.base import (
+    BodyMotion,
+    Failsafe,
+    Finding,
+    Observation,
+    ResumeRule,
+    ScanView,
+    all_finite,
+)
+
+#: Below these the command counts as not translating / not rotating.
+MOVING_SPEED_M_S = 1e-3
+MOVING_YAW_RAD_S = 1e-3
+
+
+@dataclass(frozen=True)
+class CorridorGeometry:
+    radius: float  # robot_radius_m + corridor_margin_m
+    halt_distance: float
+    brake_decel: float
+
+    def reach(self, speed: float, latency: float) -> float:
+        """Clearance ahead of the footprint edge that must be free at ``speed``."""
+        return self.halt_distance + speed * max(latency, 0.0) + speed**2 / (2.0 * self.brake_decel)
+
+
+@dataclass(frozen=True)
+class CorridorHit:
+    count: int
+    nearest_ahead: float  # distance along the motion of the closest return in the corridor
+    lateral: float  # its lateral offset
+
+
+def corridor_hits(
+    points: np.ndarray, motion: BodyMotion, geometry: CorridorGeometry, reach: float
+) -> CorridorHit | None:
+    """Returns in the space the commanded motion sweeps, or ``None`` when it is free."""
+    if points.shape[0] == 0:
+        return None
+    r = geometry.radius
+    inside = np.zeros(points.shape[0], dtype=bool)
+    along = np.zeros(points.shape[0])
+    lateral = np.zeros(points.shape[0])
+    if motion.speed > MOVING_SPEED_M_S:
+        ux, uy = motion.vx / motion.speed, motion.vy / motion.speed
+        along = points[:, 0] * ux + points[:, 1] * uy
+        lateral = points[:, 1] * ux - points[:, 0] * uy
+        inside |= (along >= 0.0) & (along <= r + reach) & (np.abs(lateral) <= r)
+    if abs(motion.yaw_rate) > MOVING_YAW_RAD_S:
+        dist = np.hypot(points[:, 0], points[:, 1])
+        inside |= dist <= r
+        if motion.speed <= MOVING_SPEED_M_S:
+            along, lateral = dist, np.zeros_like(dist)
+    if not inside.any():
+        return None
+    idx = np.flatnonzero(inside)
+    k = idx[np.argmin(along[idx])]
+    return CorridorHit(int(idx.size), float(along[k]), float(lateral[k]))
+
+
+class ScanViewer:
+    """Turns a :class:`LaserScan` into a :class:`ScanView`, once per new scan, counting problems.
+
+    Per the hal contract a ``nan`` range is "no return" (so is ``inf``); such beams
+    are skipped, not errors. Malformed scans (non-finite angles, shapes that
+    differ, not 1-D, empty) are counted as ``scan_malformed``; scans with fewer
+    valid returns than ``min_valid_fraction`` as ``scan_blind``.
+    """
+
+    def __init__(
+        self,
+        health: DeviceHealth,
+        mount_yaw_rad: float,
+        min_range: float,
+        max_range: float,
+        min_valid_fraction: float,
+    ) -> None:
+        self._health = health
+        self._mount = mount_yaw_rad
+        self._min = min_range
+        self._max = max_range
+        self._min_fraction = min_valid_fraction
+        self._last: tuple[LaserScan, ScanView] | None = None
+
+    def view(self, scan: LaserScan) -> ScanView:
+        if self._last is not None and self._last[0] is scan:
+            return self._last[1]
+        result = self._build(scan)
+        self._last = (scan, result)
+        return result
+
+    def _build(self, scan: LaserScan) -> ScanView:
+        empty = np.zeros((0, 2))
+        try:
+            angles = np.asarray(scan.angles, dtype=float)
+            ranges = np.asarray(scan.ranges, dtype=float)
+            stamp = float(scan.stamp)
+        except (TypeError, ValueError, AttributeError) as exc:
+            return self._malformed(scan, f"scan is not numeric: {exc}", empty)
+        if angles.ndim != 1 or ranges.shape != angles.shape:
+            shapes = f"angles {angles.shape}, ranges {ranges.shape}"
+            return self._malformed(scan, f"scan arrays must be 1-D and equal: {shapes}", empty)
+        if angles.size == 0:
+            return self._malformed(scan, "scan has no beams", empty)
+        if not np.all(np.isfinite(angles)) or not math.isfinite(stamp):
+            return self._malformed(scan, "scan has non-finite angles or stamp", empty)
+        finite = np.isfinite(ranges)
+        if not finite.all():
+            self._health.count("scan_no_return_beams", int((~finite).sum()))
+        if (ranges[finite] < 0).any():
+            self._health.error("scan_negative_ranges", "scan has negative ranges")
+        with np.errstate(invalid="ignore"):
+            valid = finite & (ranges >= self._min) & (ranges <= self._max)
+        theta = angles[valid] + self._mount
+        points = np.column_stack([ranges[valid] * np.cos(theta), ranges[valid] * np.sin(theta)])
+        fraction = float(valid.sum()) / float(angles.size)
+        problem = None
+        if fraction < self._min_fraction or not valid.any():
+            problem = f"scan has {100 * fraction:.0f}% valid returns (blind)"
+            self._health.error("scan_blind", problem)
+        return ScanView(scan, points, fraction, problem)
+
+    def _malformed(self, scan: LaserScan, problem: str, empty: np.ndarray) -> ScanView:
+        self._health.error("scan_malformed", problem)
+        return ScanView(scan, empty, 0.0, problem)
+
+
+class LidarHealth(Failsafe):
+    """Hold while the kill-switch cannot see: no scan, stale, malformed or blind."""
+
+    name = "lidar_health"
+    rule = ResumeRule.AUTO
+
+    def __init__(self, timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+
+    def check(self, obs: Observation) -> Finding | None:
+        if "lidar" in obs.errors:
+            return Finding(f"LiDAR read failed: {obs.errors['lidar']}")
+        view = obs.scan
+        if view is None:
+            return Finding("no LiDAR scan yet: the kill-switch is blind")
+        if view.problem is not None:
+            return Finding(view.problem, {"valid_fraction": view.valid_fraction})
+        age = obs.now - float(view.scan.stamp)
+        if age > self.timeout_s or age < -self.timeout_s:
+            return Finding(
+                f"LiDAR scan is {age:.2f} s old (limit {self.timeout_s:.2f} s)", {"age_s": age}
+            )
+        return None
+
+
+class LidarProximity(Failsafe):
+    """Halt when a return lies where the commanded motion is about to go."""
+
+    name = "lidar_proximity"
+    rule = ResumeRule.AUTO
+
+    def __init__(self, geometry: CorridorGeometry) -> None:
+        self.geometry = geometry
+
+    def check(self, obs: Observation) -> Finding | None:
+        view = obs.scan
+        if view is None or obs.command is None:
+            return None  # blindness is LidarHealth's finding; no command, no motion
+        motion = obs.motion
+        pose = obs.pose
+        fresh = pose is not None and all_finite(pose.vx, pose.vy)
+        measured = math.hypot(pose.vx, pose.vy) if fresh else 0.0  # type: ignore[union-attr]
+        speed = max(motion.speed, measured)  # braking starts from the faster of the two
+        latency = obs.period + max(obs.now - float(view.scan.stamp), 0.0)
+        reach = self.geometry.reach(speed, latency)
+        hit = corridor_hits(view.points, motion, self.geometry, reach)
+        if hit is None:
+            return None
+        translating = motion.speed > MOVING_SPEED_M_S
+        clearance = hit.nearest_ahead - self.geometry.radius
+        where = (
+            f"{clearance:.2f} m ahead of the footprint in the commanded direction"
+            if translating
+            else f"inside the footprint ({hit.nearest_ahead:.2f} m from centre) while rotating"
+        )
+        return Finding(
+            f"obstacle {where}",
+            {
+                "returns": hit.count,
+                "along_m": hit.nearest_ahead,
+                "lateral_m": hit.lateral,
+                "reach_m": reach,
+                "speed_m_s": speed,
+                "vx": motion.vx,
+                "vy": motion.vy,
+                "yaw_rate": motion.yaw_rate,
+            },
+        )
