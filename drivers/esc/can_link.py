@@ -162,6 +162,8 @@ class CanLink:
 
     def _fail(self, counter: str, message: str) -> None:
         """Count the fault, close the bus and schedule a reopen after the backoff."""
+        if self._closed.is_set():
+            return  # the bus was closed under a blocked call: that is no fault
         self.health.error(counter, message)
         with self._lock:
             bus, self._bus = self._bus, None
