@@ -174,7 +174,7 @@ class Mission:
     def step(
         self,
         perception: Perception | None,
-        pose: Pose,
+        pose: Pose | None,
         attitude: Attitude | None,
         halted: bool,
         *,
@@ -202,11 +202,11 @@ class Mission:
             raise ValueError("Mission has no clock: pass now= or construct it with a Clock")
         return self.clock.now()
 
-    def _observe(self, pose: Pose, attitude: Attitude | None) -> None:
-        problem = pose_problem(pose)
+    def _observe(self, pose: Pose | None, attitude: Attitude | None) -> None:
+        problem = None if pose is None else pose_problem(pose)
         if problem:
             self.health.error("bad_pose", problem)
-        else:
+        elif pose is not None:  # None: no odometry this tick, keep the last heading and distance
             self._distance = pose.distance
             if self._start_distance is None and self._started_at is not None:
                 self._start_distance = pose.distance

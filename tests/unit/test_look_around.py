@@ -11,6 +11,7 @@ import pytest
 
 from rover_fw.config.schema import LookAround
 from rover_fw.decision.angles import column_bearings, difference, row_weights, wrap
+from rover_fw.decision.heading import HeadingHold
 from rover_fw.decision.look_around import LookAroundResult, LookAroundScan, rank
 from rover_fw.decision.look_around_plot import plot_look_around
 from rover_fw.perception.result import Perception
@@ -97,6 +98,15 @@ def test_wrap_and_difference() -> None:
 def test_column_bearings_left_is_positive() -> None:
     assert np.degrees(column_bearings(3, HFOV)) == pytest.approx([30.0, 0.0, -30.0])
     assert row_weights(2, 0.5) == pytest.approx([2 / 3, 1 / 3])
+
+
+def test_heading_hold_turns_the_short_way_to_the_chosen_heading() -> None:
+    hold = HeadingHold(math.radians(8), gain=2.0)
+    assert hold.yaw_rate(math.radians(170), math.radians(-170)) == pytest.approx(
+        -2 * math.radians(20)
+    )
+    assert not hold.aligned(math.radians(170), math.radians(-170))
+    assert hold.aligned(math.radians(175), math.radians(-178))
 
 
 # ---------------------------------------------------------------- the turn

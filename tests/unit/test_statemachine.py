@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -584,6 +585,16 @@ def test_bad_pose_and_attitude_are_counted() -> None:
     assert counters["bad_pose"] == 1 and counters["bad_attitude"] == 1
 
 
+def test_missing_odometry_keeps_the_last_pose() -> None:
+    rig = Rig()
+    to_navigate(rig)
+    for _ in range(10):
+        rig.tick()
+    travelled = rig.mission.mission_distance()
+    cmd = rig.mission.step(frame(rig.t + 0.1), None, None, False, now=rig.t + 0.1)
+    assert rig.mission.mission_distance() == travelled and cmd.vx > 0
+
+
 def test_navigate_holds_the_last_mix_then_stops_when_perception_is_stale() -> None:
     rig = Rig()
     to_navigate(rig)
@@ -631,3 +642,11 @@ def test_fixed_familiarity_ablation_reaches_the_mixer() -> None:
         rig.mission.start(now=rig.t)
         yaws[fixed] = rig.tick(lambda r: frame(r.t, fam=fam)).yaw_rate
     assert yaws[None] < -0.1 and yaws[0.3] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_docs_state_table_matches_the_spec() -> None:
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "decision.md").read_text()
+    for state, commands in COMMANDS.items():
+        assert f"| `{state}` | {commands} |" in doc, state
+    for t in TRANSITIONS:
+        assert f"| `{t['trigger']}` |" in doc, t["trigger"]
