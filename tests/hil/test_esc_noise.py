@@ -200,3 +200,34 @@ def test_vesc_garbage_is_counted_and_never_becomes_telemetry(channel: str) -> No
 
 def _with_data(msg: can.Message, data: bytes) -> can.Message:
     return can.Message(arbitration_id=msg.arbitration_id, is_extended_id=True, data=data)
+
+
+def _node_statuses(bus: can.BusABC, source: int, count: int) -> list[object]:
+    """Decode the next ``count`` NodeStatus broadcasts from node ``source`` (bounded wait)."""
+    found: list[object] = []
+    deadline = time.monotonic() + 5.0
+    while len(found) < count and time.monotonic() < deadline:
+        msg = bus.recv(0.1)
+        if msg is None or not msg.is_extended_id or msg.arbitration_id & 0x7F != source:
+            continue
+        if (msg.arbitration_id >> 8) & 0xFFFF != dronecan.uavcan.protocol.NodeStatus.default_dtid:
+            continue
+        transfer = transport.Transfer()
+        transfer.from_frames([transport.Frame(msg.arbitration_id, msg.data)])
+        found.append(transfer.payload)
+    return found
+
+
+def test_both_dronecan_nodes_send_a_node_status_heartbeat(channel: str) -> None:
+    with (
+        _bench("dronecan", channel) as bench,
+        can.Bus(interface="virtual", channel=channel) as sniffer,
+    ):
+        bench.drive(THROTTLE)
+        ours = _node_statuses(sniffer, bench.config.esc.node_id, 1)
+        bench.node.report_errors(0, 1)
+        sims = _node_statuses(sniffer, 20, 2)
+    operational = dronecan.uavcan.protocol.NodeStatus().MODE_OPERATIONAL
+    warning = dronecan.uavcan.protocol.NodeStatus().HEALTH_WARNING
+    assert len(ours) == 1 and ours[0].mode == operational
+    assert len(sims) == 2 and sims[-1].health == warning  # the sim node reports its errors
