@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from hal.interfaces import Clock, DeviceHealth, EscBus, FlightController, Lidar
-from hal.types import MotionCommand, Pose, WheelCommand
+from hal.types import LaserScan, MotionCommand, Pose, WheelCommand
 from rover_fw.config.schema import RoverConfig
 from rover_fw.decision.kinematics import Drive
 from rover_fw.runtime.failsafes import (
@@ -95,6 +95,7 @@ class Supervisor:
         odometry: Callable[[], Pose | None] | None,
         on_event: EventSink | None = None,
         on_output: OutputSink | None = None,
+        on_scan: Callable[[LaserScan], None] | None = None,
         history: int = 1000,
     ) -> None:
         sup = config.supervisor
@@ -111,6 +112,8 @@ class Supervisor:
         self._odometry = odometry
         self._on_event = on_event
         self._on_output = on_output
+        self._on_scan = on_scan
+        self._last_scan: LaserScan | None = None
         self.period = 1.0 / config.pipeline.control_rate_hz
         self.cap = config.limits.throttle_cap
         self.drive = Drive(config.geometry)
@@ -217,7 +220,19 @@ class Supervisor:
                 out = WheelCommand.stop(now)
             self._send(out)
         self._dispatch(events, out)
+        self._dispatch_scan(reads)
         return out
+
+    def _dispatch_scan(self, reads: Observation) -> None:
+        """Hand each new scan once to ``on_scan`` (the recorder), after the command went out."""
+        scan = reads.scan.scan if reads.scan is not None else None
+        if scan is None or scan is self._last_scan or self._on_scan is None:
+            return
+        self._last_scan = scan
+        try:
+            self._on_scan(scan)
+        except Exception as exc:
+            self.health.error("scan_sink_error", f"{type(exc).__name__}: {exc}")
 
     def _read_devices(self, now: float) -> Observation:
         """Every device read once, each guarded: a read that raises is an input, not a crash."""

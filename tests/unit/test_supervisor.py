@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,8 +23,10 @@ from hal.types import (
     WheelCommand,
 )
 from rover_fw.config.schema import RoverConfig
+from rover_fw.runtime.recorder import Recorder
+from rover_fw.runtime.recording import read_recording
 from rover_fw.runtime.supervisor import Supervisor
-from rover_fw.runtime.trips import EventKind
+from rover_fw.runtime.trips import EventKind, SupervisorEvent
 
 CONFIG = RoverConfig()
 CAP = CONFIG.limits.throttle_cap
@@ -483,3 +486,34 @@ def test_no_nonzero_command_reaches_the_bus_while_a_halt_holds(
             assert not stale
             assert not _must_halt((motion.vx, motion.vy, motion.yaw_rate), obstacles)
         rig.clock.t += dt
+
+
+def test_supervisor_feeds_the_recorder_events_outputs_and_each_scan_once(tmp_path: Path) -> None:
+    rig = Rig()
+    rec = Recorder(
+        tmp_path / "m.mcap", CONFIG.recorder.model_copy(update={"fsync": False}), rig.clock
+    )
+    fixed = rig.lidar.scan()
+    rig.lidar.override = fixed  # the same scan object for several ticks
+    sup = Supervisor(
+        CONFIG,
+        rig.esc,
+        rig.clock,
+        lidar=rig.lidar,
+        fc=rig.fc,
+        odometry=lambda: Pose(stamp=rig.clock.t),
+        on_event=rec.event,
+        on_output=rec.wheel,
+        on_scan=rec.scan,
+    )
+    sup.submit(FORWARD)
+    for _ in range(3):
+        sup.tick()
+    rig.fc.link = False
+    sup.tick()
+    rec.close()
+    back = list(read_recording(rec.path, kinds={SupervisorEvent, WheelCommand, LaserScan}))
+    assert sum(isinstance(r, LaserScan) for r in back) == 1
+    assert sum(isinstance(r, WheelCommand) for r in back) == 4
+    events = [r for r in back if isinstance(r, SupervisorEvent)]
+    assert [(e.check, e.kind) for e in events] == [("fc_link", EventKind.TRIP)]

@@ -1,0 +1,372 @@
+"""The mission recorder: round trip, Foxglove schemas, crash survival, damage, never blocking."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import select
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+
+from hal.interfaces import Clock
+from hal.types import ColorOrder, Frame, LaserScan, MotionCommand, Pose, WheelCommand
+from rover_fw.config.schema import Recorder as RecorderSettings
+from rover_fw.config.schema import RoverConfig
+from rover_fw.perception.result import Perception
+from rover_fw.runtime.failsafes import ResumeRule
+from rover_fw.runtime.recorder import RUN_METADATA, Recorder
+from rover_fw.runtime.recording import Recording, RecordingError, read_recording
+from rover_fw.runtime.schemas import CODECS, RunMetadata, StateTransition
+from rover_fw.runtime.trips import EventKind, SupervisorEvent
+
+REPO = Path(__file__).resolve().parents[2]
+FAST = RecorderSettings(flush_interval_s=0.05, fsync=False, chunk_size_bytes=2048)
+
+
+class StepClock(Clock):
+    def __init__(self) -> None:
+        self.t = 50.0
+
+    def now(self) -> float:
+        self.t += 0.001
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.t += seconds
+
+
+def _image(seed: int = 0) -> np.ndarray:
+    """A smooth test picture (JPEG keeps it close), 64 x 96."""
+    y, x = np.mgrid[0:64, 0:96]
+    rgb = np.stack([x * 2 + seed, y * 3, (x + y) % 255], axis=-1)
+    return np.clip(rgb, 0, 255).astype(np.uint8)
+
+
+def _one_of_each() -> list[object]:
+    grid = np.array([[0.1, -0.2, np.nan], [0.5, 0.0, 1.0]])
+    angles = np.linspace(-math.pi, math.pi, 90, endpoint=False)
+    ranges = np.linspace(0.2, 5.0, 90)
+    ranges[3] = np.nan
+    return [
+        Frame(_image(), 10.0, ColorOrder.RGB, seq=7),
+        Perception(grid, grid * 0.5, np.abs(grid), grid + 20, 10.0, seq=7, source="oracle"),
+        StateTransition(10.1, "explore", "halted", "halt", "lidar_proximity"),
+        MotionCommand(0.3, -0.1, 0.2, stamp=10.2, source_stamp=10.0),
+        WheelCommand((0.1, -0.1, 0.05, -0.05), stamp=10.21, source_stamp=10.0),
+        Pose(1.0, 2.0, 0.5, 0.3, 0.0, 0.1, distance=4.2, stamp=10.22, covariance=(0.1, 0.2)),
+        LaserScan(angles, ranges, 10.23, intensities=np.full(90, 40.0)),
+        LaserScan(np.array([0.0, 0.1, 0.35]), np.array([1.0, 2.0, 3.0]), 10.24),  # uneven
+        SupervisorEvent(
+            10.3, "lidar_proximity", EventKind.TRIP, "obstacle", ResumeRule.AUTO, {"along_m": 0.3}
+        ),
+    ]
+
+
+def _assert_same(a: object, b: object) -> None:
+    assert type(a) is type(b)
+    if isinstance(a, Frame):
+        assert isinstance(b, Frame)
+        assert (a.stamp, a.seq, a.color_order, a.image.shape) == (
+            b.stamp,
+            b.seq,
+            b.color_order,
+            b.image.shape,
+        )
+        assert np.mean(np.abs(a.image.astype(int) - b.image.astype(int))) < 4.0  # JPEG
+    elif isinstance(a, Perception | LaserScan):
+        for name in a.__dataclass_fields__:
+            x, y = getattr(a, name), getattr(b, name)
+            if isinstance(x, np.ndarray):
+                np.testing.assert_allclose(x, y, equal_nan=True)
+            else:
+                assert x == y, name
+    else:
+        assert a == b
+
+
+def _write(path: Path, items: list[object], settings: RecorderSettings = FAST) -> Recorder:
+    rec = Recorder(path, settings, StepClock(), config=RoverConfig())
+    for item in items:
+        assert rec.record(item)
+    rec.close()
+    return rec
+
+
+def test_every_type_round_trips(tmp_path: Path) -> None:
+    items = _one_of_each()
+    rec = _write(tmp_path / "m.mcap", items)
+    assert rec.stats().dropped == {}
+    recording = Recording(rec.path)
+    back = [r for r in recording if not isinstance(r, RunMetadata)]
+    assert recording.errors == [] and recording.complete
+    assert len(back) == len(items)
+    for a, b in zip(items, back, strict=True):
+        _assert_same(a, b)
+
+
+def test_run_metadata_holds_config_and_version(tmp_path: Path) -> None:
+    rec = _write(tmp_path / "m.mcap", [MotionCommand(stamp=1.0)])
+    metas = list(read_recording(rec.path, kinds={RunMetadata}))
+    run = next(m for m in metas if m.name == RUN_METADATA)
+    assert RoverConfig.model_validate(run.config_dict()) == RoverConfig()
+    assert run.values["version"]
+    stats = next(m for m in metas if m.name == "rover_fw.recorder")
+    assert json.loads(stats.values["written"])["/command/motion"] == 1
+
+
+def test_the_mcap_library_reads_it_with_foxglove_schemas(tmp_path: Path) -> None:
+    rec = _write(tmp_path / "m.mcap", _one_of_each())
+    with open(rec.path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        names = {s.name for s in summary.schemas.values()}
+        assert {"foxglove.CompressedImage", "foxglove.LaserScan", "foxglove.PoseInFrame"} <= names
+        assert "foxglove.FrameTransform" in names
+        assert all(s.encoding == "jsonschema" for s in summary.schemas.values())
+        assert all(c.message_encoding == "json" for c in summary.channels.values())
+        seen = set()
+        for schema, channel, message in reader.iter_messages():
+            assert schema is not None
+            body = json.loads(message.data, parse_constant=_reject_non_json)
+            declared = json.loads(schema.data)["properties"]
+            assert set(declared) <= set(body), channel.topic
+            assert set(body["timestamp"]) == {"sec", "nsec"}
+            seen.add(channel.topic)
+    assert seen == {c.topic for c in CODECS} | {"/tf"}
+
+
+def _reject_non_json(token: str) -> None:
+    raise AssertionError(f"{token} is not JSON")
+
+
+def test_lidar_no_return_is_null_and_even_spacing_is_foxglove_style(tmp_path: Path) -> None:
+    rec = _write(tmp_path / "m.mcap", _one_of_each())
+    with open(rec.path, "rb") as f:
+        scans = [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics="/lidar")]
+    assert scans[0]["ranges"][3] is None
+    assert "angles" not in scans[0]  # evenly spaced: start/end angle say it all
+    assert scans[1]["angles"] == [0.0, 0.1, 0.35]
+
+
+def test_several_threads_record_at_once_without_losing_order(tmp_path: Path) -> None:
+    rec = Recorder(tmp_path / "m.mcap", FAST, StepClock())
+
+    def worker(k: int) -> None:
+        for i in range(150):
+            assert rec.motion(MotionCommand(vx=k, stamp=1000.0 * k + i))
+
+    threads = [threading.Thread(target=worker, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    rec.close()
+    back = list(read_recording(rec.path, kinds={MotionCommand}))
+    assert len(back) == 600
+    for k in range(4):
+        stamps = [m.stamp for m in back if m.vx == k]
+        assert stamps == [1000.0 * k + i for i in range(150)]
+
+
+def test_recording_never_blocks_drops_are_counted(tmp_path: Path) -> None:
+    settings = RecorderSettings(queue_size=8, max_pending_frames=2, fsync=False)
+    rec = Recorder(tmp_path / "m.mcap", settings, StepClock())
+    gate = threading.Event()
+    real = rec._writer.add_message
+
+    def stalled(*args: object, **kwargs: object) -> None:
+        gate.wait(30)
+        real(*args, **kwargs)
+
+    rec._writer.add_message = stalled  # type: ignore[method-assign]
+    frames = [rec.frame(Frame(_image(i), float(i))) for i in range(5)]
+    commands = [rec.motion(MotionCommand(stamp=float(i))) for i in range(20)]
+    assert sum(frames) <= 3  # one may already sit in the stalled writer
+    assert not all(commands)
+    dropped = rec.stats().dropped
+    assert dropped["/camera"] >= 2 and dropped["/command/motion"] >= 1
+    gate.set()
+    rec.close()
+    accepted = sum(frames) + sum(commands)
+    assert len(list(read_recording(rec.path, kinds={Frame, MotionCommand}))) == accepted
+
+
+def test_bad_input_is_counted_not_raised(tmp_path: Path) -> None:
+    rec = Recorder(tmp_path / "m.mcap", FAST, StepClock())
+    assert rec.record("a string") is False
+    bad_scan = LaserScan(np.array([np.nan, 0.1]), np.array([1.0, 1.0]), 1.0)
+    assert rec.scan(bad_scan)  # accepted on the caller's side, rejected by the writer
+    assert rec.motion(MotionCommand(stamp=-5.0))  # negative time: no Foxglove timestamp
+    assert rec.motion(MotionCommand(vx=math.nan, stamp=2.0))  # nan is stored as null
+    rec.close()
+    counts = rec.health.snapshot()
+    assert counts["unknown_type"] == 1
+    assert counts["encode_error:/lidar"] == 1
+    assert counts["encode_error:/command/motion"] == 1
+    back = list(read_recording(rec.path, kinds={MotionCommand}))
+    assert len(back) == 1 and math.isnan(back[0].vx)
+    rec.close()  # idempotent
+    assert rec.motion(MotionCommand()) is False
+
+
+def test_for_mission_names_a_new_file_per_mission(tmp_path: Path) -> None:
+    config = RoverConfig()
+    a = Recorder.for_mission(config, StepClock(), name="a brown teddy bear!", folder=tmp_path)
+    b = Recorder.for_mission(config, StepClock(), name="a brown teddy bear!", folder=tmp_path)
+    a.close()
+    b.close()
+    assert a.path != b.path
+    assert a.path.name.endswith("_a-brown-teddy-bear.mcap")
+    assert a.path.parent == tmp_path
+
+
+# -- damage ---------------------------------------------------------------------------
+def _chunk_offsets(path: Path) -> list[int]:
+    offsets = []
+    with open(path, "rb") as f:
+        records = StreamReader(f, emit_chunks=True).records
+        while True:
+            at = f.tell()
+            try:
+                record = next(records)
+            except StopIteration:
+                return offsets
+            if type(record).__name__ == "Chunk":
+                offsets.append(at)
+
+
+def _many(n: int = 60) -> list[object]:
+    return [MotionCommand(vx=0.01 * i, stamp=float(i + 1)) for i in range(n)]
+
+
+def test_a_truncated_file_yields_every_record_before_the_cut(tmp_path: Path) -> None:
+    full = tmp_path / "full.mcap"
+    items = _many()
+    rec = Recorder(full, RecorderSettings(chunk_size_bytes=1024, fsync=False), StepClock())
+    for item in items:
+        rec.record(item)
+    rec.close()
+    data = full.read_bytes()
+    cut_path = tmp_path / "cut.mcap"
+    for cut in range(0, len(data), max(len(data) // 97, 1)):
+        cut_path.write_bytes(data[:cut])
+        recording = Recording(cut_path, kinds={MotionCommand})
+        back = list(recording)
+        assert back == items[: len(back)], cut
+        assert recording.errors, cut
+        err = recording.errors[0]
+        assert err.path == cut_path and 0 <= err.offset <= cut
+        assert str(cut_path) in str(err) and f"at byte {err.offset}" in str(err)
+    with pytest.raises(RecordingError, match="truncated|not an MCAP|corrupt"):
+        list(read_recording(cut_path))
+
+
+def test_a_corrupt_chunk_is_skipped_and_reading_goes_on(tmp_path: Path) -> None:
+    path = tmp_path / "m.mcap"
+    items = _many()
+    rec = Recorder(path, RecorderSettings(chunk_size_bytes=1024, fsync=False), StepClock())
+    for item in items:
+        rec.record(item)
+    rec.close()
+    offsets = _chunk_offsets(path)
+    assert len(offsets) >= 3
+    data = bytearray(path.read_bytes())
+    data[offsets[1] + 100] ^= 0xFF
+    path.write_bytes(bytes(data))
+    recording = Recording(path, kinds={MotionCommand})
+    back = list(recording)
+    assert 0 < len(back) < len(items)
+    assert back[0] == items[0] and back[-1] == items[-1]  # before and after the bad chunk
+    assert [e.offset for e in recording.errors] == [offsets[1]]
+    assert "chunk skipped" in str(recording.errors[0])
+    assert recording.health.snapshot()["corrupt_chunk"] == 1
+
+
+def test_not_an_mcap_file_and_an_empty_file_are_named(tmp_path: Path) -> None:
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"this is not a recording at all")
+    with pytest.raises(RecordingError, match=r"junk\.mcap: at byte 0: not an MCAP file"):
+        list(read_recording(junk))
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    with pytest.raises(RecordingError, match="empty"):
+        list(read_recording(empty))
+    with pytest.raises(RecordingError, match="cannot open"):
+        list(read_recording(tmp_path / "absent.mcap"))
+
+
+def test_an_undecodable_message_is_skipped_and_named(tmp_path: Path) -> None:
+    rec = Recorder(tmp_path / "m.mcap", FAST, StepClock())
+    rec._writer.add_message(rec._channels["/command/motion"], 1, b'{"vx": "fast"}', 1)
+    rec.motion(MotionCommand(stamp=3.0))
+    rec.close()
+    recording = Recording(rec.path, kinds={MotionCommand})
+    assert list(recording) == [MotionCommand(stamp=3.0)]
+    assert "/command/motion message" in str(recording.errors[0])
+
+
+# -- crash survival -------------------------------------------------------------------
+CHILD = """
+import sys, time
+from drivers.clock import SystemClock
+from hal.types import MotionCommand
+from rover_fw.config.schema import Recorder as Settings
+from rover_fw.runtime.recorder import Recorder
+
+rec = Recorder(sys.argv[1], Settings(flush_interval_s=0.05, chunk_size_bytes=4096), SystemClock())
+last, i = -1, 0
+while i < 200000:
+    rec.motion(MotionCommand(vx=0.5, stamp=float(i + 1)))
+    i += 1
+    n = rec.stats().flushed_messages
+    if n != last:
+        print(n, flush=True)
+        last = n
+    time.sleep(0.0005)
+"""
+
+
+def test_a_recording_killed_mid_mission_keeps_everything_flushed(tmp_path: Path) -> None:
+    path = tmp_path / "killed.mcap"
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(path)], stdout=subprocess.PIPE, text=True, env=env
+    )
+    assert child.stdout is not None
+    flushed: list[int] = []
+    deadline = time.monotonic() + 60
+    try:
+        while len([n for n in flushed if n > 0]) < 4 and time.monotonic() < deadline:
+            ready, _, _ = select.select([child.stdout], [], [], 1.0)
+            if ready:
+                line = child.stdout.readline()
+                if not line:
+                    break
+                flushed.append(int(line))
+        time.sleep(0.03)  # land between flushes, while chunks are being written
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait(10)
+    assert child.returncode == -signal.SIGKILL
+    last = flushed[-1]
+    assert last > 0, flushed
+    recording = Recording(path, kinds={MotionCommand})
+    back = list(recording)
+    assert len(back) >= last
+    assert [m.stamp for m in back] == [float(i + 1) for i in range(len(back))]
+    assert not recording.complete
+    assert recording.errors and recording.errors[0].path == path
+    with pytest.raises(RecordingError, match=r"killed\.mcap: at byte \d+"):
+        for _ in read_recording(path):
+            pass
