@@ -31,7 +31,7 @@ class ModelInfo:
     """What the rest of the pipeline needs to know about a loaded model."""
 
     name: str  # open_clip architecture name, e.g. ViT-B-32
-    weights_id: str  # sha256 of the checkpoint file, or "pretrained:<tag>"
+    weights_id: str  # sha256 of the checkpoint file (a --weights file or the hub-cache file)
     embed_dim: int
     input: InputSpec
     context_length: int = 77

@@ -10,12 +10,14 @@ from __future__ import annotations
 import difflib
 import json
 import logging
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import open_clip
 import torch
+from open_clip.constants import HF_SAFE_WEIGHTS_NAME, HF_WEIGHTS_NAME
 
 from rover_fw.perception.encoders.base import ModelInfo, WeightsError, file_sha256
 from rover_fw.perception.slicer import InputSpec, ResizeMode
@@ -62,32 +64,70 @@ def check_model_name(name: str) -> None:
         raise WeightsError(f"unknown open_clip model {name!r}{hint}")
 
 
+def cached_pretrained(name: str, tag: str) -> tuple[Path, dict[str, Any]]:
+    """The hub-cache file of open_clip's ``name``/``tag`` and its pretrained config.
+
+    Only the cache is consulted, never the network: an offline rover must not stall
+    on download retries at start-up, and a missing file is an error saying what to do.
+    """
+    cfg = open_clip.get_pretrained_cfg(name, tag)
+    if not cfg:
+        known = ", ".join(open_clip.list_pretrained_tags_by_model(name)) or "none"
+        raise WeightsError(f"unknown pretrained tag {tag!r} for model {name} (known: {known})")
+    looked: list[str] = []
+    hub = cfg.get("hf_hub", "")
+    if hub:
+        from huggingface_hub import try_to_load_from_cache
+
+        repo, _, filename = hub.rpartition("/")  # "org/model/" means open_clip's default names
+        names = [filename] if filename else [HF_SAFE_WEIGHTS_NAME, HF_WEIGHTS_NAME]
+        if filename.endswith(".bin"):
+            names.insert(0, filename.removesuffix(".bin") + ".safetensors")
+        for fname in names:
+            found = try_to_load_from_cache(repo, fname)
+            looked.append(f"{repo}/{fname}")
+            if isinstance(found, str):
+                return Path(found), cfg
+    url = cfg.get("url", "")
+    if url:
+        path = Path("~/.cache/clip").expanduser() / os.path.basename(url)
+        looked.append(str(path))
+        if path.is_file():
+            return path, cfg
+    raise WeightsError(
+        f"pretrained weights {name}/{tag} are not in the hub cache (looked for "
+        f"{', '.join(looked)}); fetch them once where a network exists "
+        f"(open_clip.create_model({name!r}, pretrained={tag!r})), or on an offline rover "
+        "pass --weights PATH"
+    )
+
+
 def _create(name: str, pretrained: str | None, weights: str | None) -> tuple[Any, str]:
-    if weights is not None:
+    extra: dict[str, Any] = {}
+    if weights is None:
+        if pretrained is None:
+            raise WeightsError(f"model {name}: give a pretrained tag or a weights file (--weights)")
+        path, cfg = cached_pretrained(name, pretrained)
+        extra["force_quick_gelu"] = bool(cfg.get("quick_gelu", False))
+        extra["force_preprocess_cfg"] = {
+            k: cfg[k] for k in ("mean", "std", "interpolation", "resize_mode") if k in cfg
+        }
+        what = f"the hub-cache file of {name}/{pretrained}"
+    else:
         path = Path(weights).expanduser()
         if not path.is_file():
             raise WeightsError(
                 f"{path}: no such weights file (expected an open_clip checkpoint for {name})"
             )
-        try:  # a file path as ``pretrained`` is open_clip's own local-checkpoint route
-            model = open_clip.create_model(name, pretrained=str(path), weights_only=True)
-        except Exception as exc:  # torch/safetensors raise many types for a bad file
-            detail = " ".join(str(exc).split())[:300]
-            raise WeightsError(
-                f"{path}: not a usable checkpoint for model {name}: {type(exc).__name__}: {detail}"
-            ) from None
-        return model, file_sha256(path)
-    if pretrained is None:
-        raise WeightsError(f"model {name}: give a pretrained tag or a weights file (--weights)")
-    try:
-        model = open_clip.create_model(name, pretrained=pretrained, require_pretrained=True)
-    except Exception as exc:
+        what = "a usable checkpoint"
+    try:  # a file path as ``pretrained`` is open_clip's own local-checkpoint route
+        model = open_clip.create_model(name, pretrained=str(path), weights_only=True, **extra)
+    except Exception as exc:  # torch/safetensors raise many types for a bad file
         detail = " ".join(str(exc).split())[:300]
         raise WeightsError(
-            f"pretrained weights {name}/{pretrained} could not be loaded from the hub cache "
-            f"({type(exc).__name__}: {detail}); on an offline rover pass --weights PATH"
+            f"{path}: not {what} for model {name}: {type(exc).__name__}: {detail}"
         ) from None
-    return model, f"pretrained:{pretrained}"
+    return model, file_sha256(path)
 
 
 def load_open_clip(
