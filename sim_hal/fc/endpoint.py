@@ -3,8 +3,8 @@
 It behaves like ArduPilot/PX4 towards a companion computer: HEARTBEAT at 1 Hz,
 no telemetry streams until asked, MAV_CMD_SET_MESSAGE_INTERVAL honoured and
 answered with COMMAND_ACK, and ATTITUDE plus RAW_IMU / SCALED_IMU / HIGHRES_IMU
-published from a heading source with seeded noise and gyro drift. ``silence()``
-is the fault hook for link-loss tests; ``inject()`` puts raw bytes on the wire.
+published from a heading source with seeded noise and gyro drift. Fault hooks:
+``silence()`` (link loss), ``drop_commands()`` (no acks), ``inject()`` (raw bytes).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from sim_hal.fc.pty_port import PtyMavlinkPort
 from sim_hal.fc.sources import HeadingSample, HeadingSource, Vector3
 
 LOOPBACK = "127.0.0.1"
-Link = Literal["udpin", "udpout", "pty"]
+Link = Literal["udpin", "udpout", "tcpin", "pty"]
 _MAX_WAIT_S = 0.01
 _MG = STANDARD_GRAVITY / 1000.0
 STREAMABLE = ("ATTITUDE", "RAW_IMU", "SCALED_IMU", "HIGHRES_IMU")
@@ -36,7 +36,8 @@ class SimFlightController:
 
     ``link``: ``udpin`` binds 127.0.0.1:``port`` (0 picks a free port, see
     :attr:`port`) and answers whoever talks to it; ``udpout`` sends to
-    127.0.0.1:``port``; ``pty`` serves a serial line at :attr:`device`.
+    127.0.0.1:``port``; ``tcpin`` listens on 127.0.0.1:``port`` like SITL's
+    serial0; ``pty`` serves a serial line at :attr:`device`.
     """
 
     def __init__(
@@ -57,12 +58,17 @@ class SimFlightController:
         self.heartbeat_period = 1.0 / heartbeat_hz
         self.device: str | None = None
         self.conn = self._open(link, port)
-        self.port = self.conn.port.getsockname()[1] if link != "pty" else None
+        self.port: int | None = None
+        if link in ("udpin", "udpout"):
+            self.port = self.conn.port.getsockname()[1]
+        elif link == "tcpin":
+            self.port = self.conn.listen.getsockname()[1]
         self.intervals_us: dict[str, int] = {}  # message name -> interval, set by requests
         self.companion_heartbeats = 0
         self.bad_data = 0
         self._due: dict[str, float] = {}
         self._silent = threading.Event()
+        self._drop_commands = threading.Event()
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._start = self.clock.now()
@@ -75,8 +81,8 @@ class SimFlightController:
             conn = PtyMavlinkPort(self.system_id, 1)
             self.device = conn.device
             return conn
-        if link not in ("udpin", "udpout"):
-            raise ValueError(f"link {link!r} is not one of udpin, udpout, pty")
+        if link not in ("udpin", "udpout", "tcpin"):
+            raise ValueError(f"link {link!r} is not one of udpin, udpout, tcpin, pty")
         if link == "udpout" and not port:
             raise ValueError("udpout needs the port the driver listens on")
         return mavutil.mavlink_connection(
@@ -90,6 +96,13 @@ class SimFlightController:
             self._silent.set()
         else:
             self._silent.clear()
+
+    def drop_commands(self, drop: bool = True) -> None:
+        """Ignore (or again answer) COMMAND_LONG, like firmware without the command."""
+        if drop:
+            self._drop_commands.set()
+        else:
+            self._drop_commands.clear()
 
     def inject(self, raw: bytes) -> None:
         """Write raw bytes (garbage, corrupted packets) onto the wire."""
@@ -127,7 +140,11 @@ class SimFlightController:
                 self.bad_data += 1
             elif kind == "HEARTBEAT":
                 self.companion_heartbeats += 1
-            elif kind == "COMMAND_LONG" and msg.target_system in (0, self.system_id):
+            elif (
+                kind == "COMMAND_LONG"
+                and msg.target_system in (0, self.system_id)
+                and not self._drop_commands.is_set()
+            ):
                 self._command(msg)
 
     def _command(self, msg: Any) -> None:
