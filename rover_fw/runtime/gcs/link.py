@@ -323,6 +323,7 @@ class GcsLink(Device):
             self.health.error("mode_refused", f"{what}: the firmware refused {mode}")
             return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
         self.health.count("mode_accepted")
+        log.info("ground station: %s -> %s entered", what, mode)
         if mode is not GcsMode.MANUAL:
             self.manual.clear()
         self.post_statustext(f"mode {mode} requested by ground station")
@@ -334,6 +335,7 @@ class GcsLink(Device):
             return mavlink.MAV_RESULT_DENIED
         self.manual.clear()
         self.health.count("estop")
+        log.warning("ground station: E-STOP (disarm)")
         try:
             self._callbacks.estop()
         except Exception as exc:
