@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -241,3 +242,13 @@ def test_gcs_config_errors_name_the_key() -> None:
         load_config_text("gcs:\n  signing_key: 'abcd'\n")
     config = load_config_text("gcs:\n  endpoint: null\n  signing_key: /etc/rover/gcs.key\n")
     assert config.gcs.endpoint is None and config.gcs.signing_key == "/etc/rover/gcs.key"
+
+
+def test_docs_mode_table_matches_the_code() -> None:
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "gcs.md").read_text()
+    rows: dict[str, int] = {}
+    for line in doc.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| `") and len(cells) == 5:  # the mode-mapping table
+            rows[cells[0].strip("`")] = int(cells[1])
+    assert rows == modes.CUSTOM_MODE
