@@ -246,17 +246,16 @@ def _chunk_offsets(path: Path) -> list[int]:
                 offsets.append(at)
 
 
-def _many(n: int = 60) -> list[object]:
-    return [MotionCommand(vx=0.01 * i, stamp=float(i + 1)) for i in range(n)]
+def _many(path: Path, n: int = 60) -> list[object]:
+    """Write ``n`` motion commands in small chunks; returns what was written."""
+    items: list[object] = [MotionCommand(vx=0.01 * i, stamp=float(i + 1)) for i in range(n)]
+    _write(path, items, RecorderSettings(chunk_size_bytes=1024, fsync=False))
+    return items
 
 
 def test_a_truncated_file_yields_every_record_before_the_cut(tmp_path: Path) -> None:
     full = tmp_path / "full.mcap"
-    items = _many()
-    rec = Recorder(full, RecorderSettings(chunk_size_bytes=1024, fsync=False), StepClock())
-    for item in items:
-        rec.record(item)
-    rec.close()
+    items = _many(full)
     data = full.read_bytes()
     cut_path = tmp_path / "cut.mcap"
     for cut in range(0, len(data), max(len(data) // 97, 1)):
@@ -274,11 +273,7 @@ def test_a_truncated_file_yields_every_record_before_the_cut(tmp_path: Path) -> 
 
 def test_a_corrupt_chunk_is_skipped_and_reading_goes_on(tmp_path: Path) -> None:
     path = tmp_path / "m.mcap"
-    items = _many()
-    rec = Recorder(path, RecorderSettings(chunk_size_bytes=1024, fsync=False), StepClock())
-    for item in items:
-        rec.record(item)
-    rec.close()
+    items = _many(path)
     offsets = _chunk_offsets(path)
     assert len(offsets) >= 3
     data = bytearray(path.read_bytes())

@@ -23,6 +23,7 @@ error to one period of curvature.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,13 +113,15 @@ class ScanViewer:
         self._max = max_range
         self._min_fraction = min_valid_fraction
         self._last: tuple[LaserScan, ScanView] | None = None
+        self._lock = threading.Lock()  # the control loop and an operator reset may both read
 
     def view(self, scan: LaserScan) -> ScanView:
-        if self._last is not None and self._last[0] is scan:
-            return self._last[1]
-        result = self._build(scan)
-        self._last = (scan, result)
-        return result
+        with self._lock:
+            if self._last is not None and self._last[0] is scan:
+                return self._last[1]
+            result = self._build(scan)
+            self._last = (scan, result)
+            return result
 
     def _build(self, scan: LaserScan) -> ScanView:
         empty = np.zeros((0, 2))
