@@ -93,8 +93,18 @@ class Recorder:
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 - closed by the writer thread
+        try:
+            self._start(config, metadata)
+        except BaseException:
+            self._file.close()
+            raise
+        self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
+        self._thread.start()
+
+    def _start(self, config: RoverConfig | None, metadata: Mapping[str, str] | None) -> None:
+        """Header, schemas, channels and the run metadata, before the writer thread starts."""
         self._writer = Writer(
-            self._file, chunk_size=settings.chunk_size_bytes, compression=CompressionType.NONE
+            self._file, chunk_size=self.settings.chunk_size_bytes, compression=CompressionType.NONE
         )
         self._writer.start(library=f"rover-fw/{__version__}")
         self._channels: dict[str, int] = {}
@@ -107,14 +117,12 @@ class Recorder:
         run = {
             "version": __version__,
             "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-            "started_clock_s": repr(clock.now()),
+            "started_clock_s": repr(self._clock.now()),
             "config": "{}" if config is None else json.dumps(config.model_dump(mode="json")),
             **dict(metadata or {}),
         }
         self._writer.add_metadata(RUN_METADATA, {str(k): str(v) for k, v in run.items()})
         self._flush()
-        self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
-        self._thread.start()
 
     @classmethod
     def for_mission(
