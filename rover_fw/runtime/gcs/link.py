@@ -300,8 +300,9 @@ class GcsLink(Device):
         if not self._for_us(msg.target_system, msg.target_component):
             return
         if msg.command == mavlink.MAV_CMD_DO_SET_MODE:
-            custom = int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-            mode = requested_mode(msg.param2) if custom and math.isfinite(msg.param1) else None
+            finite = math.isfinite(msg.param1) and abs(msg.param1) < 2**31
+            custom = finite and int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            mode = requested_mode(msg.param2) if custom else None
             result = self._enter(mode, f"DO_SET_MODE param1={msg.param1} param2={msg.param2}")
         elif msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             result = self._arm_disarm(msg.param1)
