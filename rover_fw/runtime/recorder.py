@@ -104,7 +104,7 @@ class Recorder:
     def _start(self, config: RoverConfig | None, metadata: Mapping[str, str] | None) -> None:
         """Header, schemas, channels and the run metadata, before the writer thread starts."""
         self._writer = Writer(
-            self._file, chunk_size=self.settings.chunk_size_bytes, compression=CompressionType.NONE
+            self._file, chunk_size=self.settings.chunk_size_bytes, compression=CompressionType.ZSTD
         )
         self._writer.start(library=f"rover-fw/{__version__}")
         self._channels: dict[str, int] = {}
