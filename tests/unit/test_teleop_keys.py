@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
@@ -199,3 +200,46 @@ def test_screen_shows_telemetry_and_the_estop() -> None:
     console.print(render(VehicleView(), url="u", heartbeat_age=None, axes=(0, 0, 0),
                          speed=0.3, estopped=False))  # fmt: skip
     assert "waiting for the rover's heartbeat" in console.export_text()
+
+
+def test_client_signs_when_given_the_rovers_key() -> None:
+    """Teleop against a signing rover: its heartbeat, mode request and stick all get in."""
+    from rover_fw.config.schema import Gcs
+    from rover_fw.runtime.gcs.link import GcsCallbacks, GcsLink
+    from rover_fw.runtime.gcs.signing import key_from_passphrase
+    from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
+
+    key = key_from_passphrase("teleop")
+    state = {"now": "idle"}
+    modes: list[GcsMode] = []
+
+    def enter(mode: GcsMode) -> bool:
+        modes.append(mode)
+        state["now"] = "manual"
+        return True
+
+    link = GcsLink(
+        Gcs(endpoint="udpin:127.0.0.1:0", heartbeat_rate_hz=20.0, signing_key=key.hex()),
+        lambda: TelemetrySnapshot(state=state["now"]),
+        GcsCallbacks(enter, lambda: None),
+    ).start()
+    client = TeleopClient(f"udpout:127.0.0.1:{link.local_address()[1]}", key=key, link_id=2)
+    try:
+        end = time.monotonic() + 10.0
+        while not client.connected and time.monotonic() < end:
+            client.send_heartbeat()
+            client.receive(0.05)
+        assert client.connected and client.view.state == "idle"
+        assert client.request_mode(GcsMode.MANUAL)
+        while client.mode_answer is None and time.monotonic() < end:
+            client.receive(0.05)
+        assert client.mode_answer == (GcsMode.MANUAL, 0) and modes == [GcsMode.MANUAL]
+        assert client.send_manual(200, 0, 0)
+        while not link.health.snapshot().get("manual_accepted") and time.monotonic() < end:
+            time.sleep(0.01)
+        assert link.manual_command().vx == pytest.approx(0.1)
+        counts = link.health.snapshot()
+        assert counts.get("unsigned_rejected", 0) == 0 and counts.get("bad_signature", 0) == 0
+    finally:
+        client.close()
+        link.close()
