@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -34,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=_bench)
 
 
-def median_table(report: dict[str, Any]) -> str:
+def median_table(report: dict[str, Any], load: tuple[float, float, float] | None = None) -> str:
     """Markdown table (suite, benchmark, median, IQR, rounds) from pytest-benchmark JSON."""
     rows = ["| suite | benchmark | median (ms) | IQR (ms) | rounds |", "|---|---|---:|---:|---:|"]
     for bench in report.get("benchmarks", []):
@@ -47,10 +48,13 @@ def median_table(report: dict[str, Any]) -> str:
     machine = report.get("machine_info", {})
     cpu = machine.get("cpu", {}).get("brand_raw", "unknown CPU")
     rows.append("")
-    rows.append(
-        f"Machine: {cpu}, {machine.get('cpu', {}).get('count', '?')} cores; "
-        f"python {machine.get('python_version', '?')}."
-    )
+    cores = machine.get("cpu", {}).get("count", "?")
+    line = f"Machine: {cpu}, {cores} cores; python {machine.get('python_version', '?')}"
+    if load is not None:
+        line += (
+            f"; load average at start {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (1/5/15 min)"
+        )
+    rows.append(line + ".")
     return "\n".join(rows) + "\n"
 
 
@@ -90,11 +94,12 @@ def _bench(args: argparse.Namespace) -> int:
         ]
         if args.keyword:
             cmd += ["-k", args.keyword]
+        load = os.getloadavg()  # other work on the machine inflates the medians: say so
         rc = subprocess.run(cmd, check=False).returncode
         if not out.is_file():
             print(f"error: the benchmarks produced no report (pytest exit {rc})", file=sys.stderr)
             return rc or 1
-        table = median_table(json.loads(out.read_text(encoding="utf-8")))
+        table = median_table(json.loads(out.read_text(encoding="utf-8")), load)
     print(table, end="")
     if args.markdown:
         Path(args.markdown).write_text(table, encoding="utf-8")
