@@ -45,6 +45,7 @@ class PtyLidar:
         clock: Clock | None = None,
         intensity: int = 200,
         seed: int = 0,
+        held: bool = False,
     ) -> None:
         if model not in ("LD06", "RPLIDAR_A1"):
             raise ValueError(f"simulated LiDAR model {model!r} is not LD06 or RPLIDAR_A1")
@@ -75,6 +76,8 @@ class PtyLidar:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._held = threading.Event()
+        if held:  # silent until released: opening a port flushes what was already sent
+            self._held.set()
         self._thread = threading.Thread(target=self._run, name=f"sim-{model}", daemon=True)
         self._thread.start()
 

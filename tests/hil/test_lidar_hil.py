@@ -85,16 +85,25 @@ def test_revolutions_match_the_scene(pair) -> None:
     assert ahead == pytest.approx(1.5, abs=0.01)
 
 
-def test_corrupt_packets_and_garbage_are_counted_and_decoding_stays_exact(pair) -> None:
-    emu, lidar = pair
-    _scans(lidar, 1)
-    emu.garble(corrupt_every=23, garbage_every=17)
-    base_corrupt = emu.corrupted
+@pytest.mark.parametrize("model", MODELS)
+def test_corrupt_packets_and_garbage_are_counted_and_decoding_stays_exact(model: str) -> None:
+    # held until the driver has the port open: pyserial flushes the input on open, and
+    # the totals below must cover the same bytes on both ends
+    with (
+        PtyLidar(model, room, held=True) as emu,
+        Lds2dLidar(model, emu.port, settings=SETTINGS) as lidar,
+    ):
+        emu.garble(corrupt_every=23, garbage_every=17)
+        emu.hold(False)
+        _check_garbled_stream(emu, lidar)
+
+
+def _check_garbled_stream(emu: PtyLidar, lidar: Lds2dLidar) -> None:
     scans = _scans(lidar, 4)
     assert wait_until(lambda: lidar.health.snapshot().get("corrupt_packets", 0) > 0)
     snap = lidar.health.snapshot()
     assert snap["garbage_bytes"] > 0
-    assert emu.corrupted > base_corrupt
+    assert emu.corrupted > 0
     for scan in scans[1:]:  # every decoded return is true; corrupted ones are missing
         truth = room(scan.angles)
         hit = np.isfinite(truth) & np.isfinite(scan.ranges)
