@@ -119,7 +119,7 @@ class RplidarFramer:
                         self._last_angle = None  # too long lost: the sensor moved on
                     continue
             node = bytes(buf[:RP_NODE_SIZE])
-            if not rplidar.node_ok(node):
+            if not _node_valid(node):
                 self.health.error(
                     "corrupt_packets", f"RPLIDAR node {node.hex()} fails its check bits"
                 )
@@ -139,11 +139,12 @@ class RplidarFramer:
 
         The check bits alone pass a misaligned window one time in four, and over a
         smooth scene a misaligned stream stays self-consistent, so a candidate must
-        also be followed by a valid node a small step on, lie near the last good
-        angle, and carry the start flag only near 0 deg, where revolutions begin.
+        also be followed by a valid node a small step on, lie a little ahead of the
+        last good angle, and carry the start flag only near 0 deg, where revolutions
+        begin.
         """
         first, second = two_nodes[:RP_NODE_SIZE], two_nodes[RP_NODE_SIZE:]
-        if not (rplidar.node_ok(first) and rplidar.node_ok(second)):
+        if not (_node_valid(first) and _node_valid(second)):
             return False
         point, start = rplidar.parse_node(first)
         a = point.angle_deg
@@ -152,7 +153,8 @@ class RplidarFramer:
             return False
         if start and _angle_gap(a, 0.0) > RP_MAX_STEP_DEG:
             return False
-        return self._last_angle is None or _angle_gap(self._last_angle, a) <= RP_MAX_GAP_DEG
+        # the head turns one way: a resync lands a little ahead of the last good angle
+        return self._last_angle is None or (a - self._last_angle) % 360.0 <= RP_MAX_GAP_DEG
 
     @staticmethod
     def _sample(point: ScanPoint, start: bool) -> Sample:
@@ -178,6 +180,11 @@ class RplidarFramer:
                 self.descriptor_seen = True
                 return True
             self.health.error("unexpected_response", f"RPLIDAR response type {kind:#04x}")
+
+
+def _node_valid(node: bytes) -> bool:
+    """lds2d's check bits, and an angle below 360 deg (a q6 angle never reaches 23040)."""
+    return rplidar.node_ok(node) and rplidar.parse_node(node)[0].angle_deg < 360.0
 
 
 def _angle_gap(a: float, b: float) -> float:
