@@ -8,13 +8,12 @@ end-of-file reopen and "newest frame wins" can be read off the pixels.
 from __future__ import annotations
 
 import itertools
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from hil_polling import wait_until
 
 from drivers.camera.grabber import CameraOpenError
 from drivers.camera.opencv_camera import OpenCvCamera
@@ -22,18 +21,8 @@ from hal.registry import build_device
 from hal.types import ColorOrder, Frame
 from rover_fw.config.schema import CameraSettings, RoverConfig
 
-DEADLINE_S = 8.0
 FRAMES = 6
 STEP = 40  # green level per frame index; MJPG keeps it within a few levels
-
-
-def wait_until(predicate: Callable[[], bool], timeout: float = DEADLINE_S) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.01)
-    return predicate()
 
 
 def _index(frame: Frame) -> int:

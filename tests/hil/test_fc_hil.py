@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import math
 import socket
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import pytest
+from hil_polling import wait_until
 
 from drivers.clock import SystemClock
 from drivers.fc.mavlink2 import dialect
@@ -22,16 +22,6 @@ from sim_hal.fc import FcNoise, SimFlightController, constant_turn
 
 CLOCK = SystemClock()
 FAST = Fc(link_timeout_s=0.5, heartbeat_rate_hz=5.0, attitude_rate_hz=50, imu_rate_hz=50)
-DEADLINE_S = 5.0
-
-
-def wait_until(predicate: Callable[[], bool], timeout: float = DEADLINE_S) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.01)
-    return predicate()
 
 
 def _free_udp_port() -> int:

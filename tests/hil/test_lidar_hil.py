@@ -8,11 +8,11 @@ are mixed in by the emulator. Bounded polling only.
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from hil_polling import wait_until
 
 from drivers.lidar.lds2d_lidar import Lds2dLidar, LidarModelError
 from hal.registry import build_device
@@ -20,17 +20,7 @@ from hal.types import LaserScan
 from rover_fw.config.schema import LidarSettings, RoverConfig
 from sim_hal.lidar import PtyLidar
 
-DEADLINE_S = 8.0
 SETTINGS = LidarSettings(min_range_m=0.05, max_range_m=12.0, restart_after_s=0.4)
-
-
-def wait_until(predicate: Callable[[], bool], timeout: float = DEADLINE_S) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.01)
-    return predicate()
 
 
 def room(angles: np.ndarray) -> np.ndarray:
