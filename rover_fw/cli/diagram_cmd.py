@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from statemachine.diagram import DotNotFoundError, render
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("diagram", help="draw the mission state machine (needs graphviz)")
@@ -17,6 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _diagram(args: argparse.Namespace) -> int:
+    from statemachine.diagram import DotNotFoundError, render  # keeps `rover-fw --help` fast
+
     try:
         out = render(args.out)
     except DotNotFoundError as exc:
