@@ -135,7 +135,8 @@ class FamiliarityMiddleware(Middleware):
     def _update(self, frame: Embedded, best: np.ndarray, best_sim: np.ndarray) -> None:
         """Merge known tiles, then insert the rest (indices stay valid: merges come first)."""
         st = self.settings
-        memorable = frame.std >= st.min_std
+        memorable = (frame.std >= st.min_std) & np.isfinite(frame.embeddings).all(axis=1)
+        memorable &= np.linalg.norm(frame.embeddings, axis=1) > 0.5  # zeroed (bad) tiles
         known = memorable & (best_sim >= st.threshold)
         for i in np.flatnonzero(known):
             self._merge(int(best[i]), frame.embeddings[i], frame.stamp)

@@ -42,6 +42,7 @@ class PerceptionFrontend:
     target: ContrastMiddleware | None = None
     cache: TextEmbeddingCache | None = None
     temperature: float = 100.0
+    bad_tiles: int = 0  # tiles whose embedding was not finite (scored as neutral)
 
     def __post_init__(self) -> None:
         if self.slicer.spec != self.encoder.input_spec:
@@ -56,6 +57,11 @@ class PerceptionFrontend:
 
     def infer(self, tiles: Tiles) -> Embedded:
         embeddings = self.encoder.encode_images(tiles.batch)
+        bad = ~np.isfinite(embeddings).all(axis=1)
+        if bad.any():  # a numeric glitch must neither crash the loop nor poison the memory
+            self.bad_tiles += int(bad.sum())
+            log.warning("encoder returned non-finite embeddings for tiles %s", np.flatnonzero(bad))
+            embeddings = np.where(bad[:, None], 0.0, embeddings).astype(np.float32)
         return Embedded(embeddings, tiles.std, tiles.rows, tiles.cols, tiles.stamp, tiles.seq)
 
     def correlate(self, embedded: Embedded) -> Perception:

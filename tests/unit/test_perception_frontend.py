@@ -125,3 +125,21 @@ def test_target_database_file_from_config(onnx_dir: Path, tmp_path: Path) -> Non
     front = PerceptionFrontend.from_config(config, "a blue mug")
     assert front.target.database.positive == ("a photo of a blue mug",)
     assert front.target.database.negative == ("a photo of a box", "a photo of a table")
+
+
+def test_non_finite_embeddings_score_neutral_and_are_not_memorised(
+    onnx_dir: Path, tmp_path: Path, monkeypatch
+) -> None:
+    front = PerceptionFrontend.from_config(rover_config(onnx_dir, tmp_path), "a ball")
+    real = OrtEncoder.encode_images
+
+    def glitch(self, batch):
+        out = real(self, batch)
+        out[2] = np.nan
+        return out
+
+    monkeypatch.setattr(OrtEncoder, "encode_images", glitch)
+    perception = front(Frame(camera(), 0.0))
+    assert np.all(np.isfinite(perception.navigability)) and np.all(np.isfinite(perception.target))
+    assert perception.navigability[0, 2] == 0.0 and perception.target[0, 2] == 0.0
+    assert front.bad_tiles == 1 and front.familiarity.size == 5

@@ -120,6 +120,10 @@ class OrtEncoder(Encoder):
         options = ort.SessionOptions()
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         options.log_severity_level = 3
+        # No busy-waiting worker threads: the pipeline's other stages (slicer, middlewares,
+        # decision) share these cores, and spinning threads starve them (measured here:
+        # fp32 6 tiles 0.89 s spinning vs 0.62 s not, with the cores contended).
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         if threads:
             options.intra_op_num_threads = threads
         self._options = options
