@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import logsumexp
 
-from rover_fw.middleware.base import Embedded, Middleware
+from rover_fw.middleware.base import Embedded, Middleware, cosines
 from rover_fw.middleware.prompts import PromptDatabase
 from rover_fw.perception.encoders.base import Encoder
 from rover_fw.perception.text_cache import TextEmbeddingCache
@@ -76,7 +76,7 @@ class ContrastMiddleware(Middleware):
 
     def similarities(self, embeddings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """N x P and N x M cosine similarities (all vectors are unit length)."""
-        return embeddings @ self.positive.T, embeddings @ self.negative.T
+        return cosines(embeddings, self.positive), cosines(embeddings, self.negative)
 
     def score(self, frame: Embedded) -> np.ndarray:
         pos, neg = self.similarities(frame.embeddings)

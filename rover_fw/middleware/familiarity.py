@@ -31,7 +31,7 @@ from typing import Literal
 
 import numpy as np
 
-from rover_fw.middleware.base import Embedded, Middleware
+from rover_fw.middleware.base import Embedded, Middleware, cosines
 
 MergeStrategy = Literal["count", "rolling"]
 FORMAT = 1
@@ -106,7 +106,7 @@ class FamiliarityMiddleware(Middleware):
     # --- scoring ---------------------------------------------------------------
     def similarities(self, embeddings: np.ndarray) -> np.ndarray:
         """N x K cosine of each tile to each place."""
-        return embeddings @ self._units[: self.size].T
+        return cosines(embeddings, self._units[: self.size])
 
     def query(self, frame: Embedded) -> np.ndarray:
         """The rows x cols familiarity of ``frame`` without memorising it."""

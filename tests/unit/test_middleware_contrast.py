@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from rover_fw.middleware.base import Embedded
+from rover_fw.middleware.base import Embedded, cosines
 from rover_fw.middleware.contrast import ContrastMiddleware, contrast_scores
 from rover_fw.middleware.prompts import load_database_text
 
@@ -110,3 +110,10 @@ def test_middleware_grid_follows_tile_order() -> None:
     assert np.all(np.delete(grid.ravel(), 4) < 0)
     with pytest.raises(ValueError, match="embeddings"):
         ContrastMiddleware(db, text[:2], text[1:])
+
+
+@pytest.mark.parametrize("k", [1, 64, 65, 300])
+def test_blocked_cosines_equal_the_plain_product(k: int) -> None:
+    rng = np.random.default_rng(k)
+    tiles, vectors = _unit(rng.normal(size=(6, 40))), _unit(rng.normal(size=(k, 40)))
+    np.testing.assert_allclose(cosines(tiles, vectors), tiles @ vectors.T, atol=1e-6)
