@@ -88,6 +88,7 @@ pipeline:
   control_rate_hz: 50                   # rate of the command loop feeding the supervisor
   model_config_file: null               # open_clip model JSON (embed_dim, vision_cfg, text_cfg) for a custom architecture
   tile_resize: shortest                 # tile -> encoder input: shortest (open_clip: resize short side, centre crop) or squash
+  encoder_threads: null                 # CPU threads of the encoder; null: library default (all cores), 1 leaves cores to other stages
 
 prompts:
   navigability: "builtin:navigability"  # prompt database: builtin:NAME or a YAML path

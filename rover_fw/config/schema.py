@@ -144,6 +144,7 @@ class Pipeline(Section):
     control_rate_hz: Annotated[float, Field(ge=1, le=500)] = 50.0
     model_config_file: str | None = None
     tile_resize: Literal["shortest", "squash"] = "shortest"
+    encoder_threads: Annotated[int, Field(ge=1, le=256)] | None = None
 
 
 class Prompts(Section):

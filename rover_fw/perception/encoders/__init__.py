@@ -43,6 +43,7 @@ def build_encoder(pipeline: Pipeline) -> Encoder:
             precision=pipeline.precision,
             device=pipeline.device,
             resize_mode=pipeline.tile_resize,
+            threads=pipeline.encoder_threads,
         )
     try:
         from rover_fw.perception.encoders.torch_backend import TorchEncoder
@@ -58,4 +59,5 @@ def build_encoder(pipeline: Pipeline) -> Encoder:
         device=pipeline.device,
         precision=pipeline.precision,
         resize_mode=pipeline.tile_resize,
+        threads=pipeline.encoder_threads,
     )

@@ -36,7 +36,12 @@ class TorchEncoder(Encoder):
         device: str = "auto",
         precision: str = "fp32",
         resize_mode: ResizeMode | None = None,
+        threads: int | None = None,
     ) -> None:
+        if threads is not None:
+            # Process-wide in torch. With both cores contended, torch's OpenMP workers
+            # spin: ViT-B-32 on 6 tiles took 2.2 s with 2 threads and 0.76 s with 1 here.
+            torch.set_num_threads(threads)
         self.device = pick_device(device)
         if precision == "int8":
             raise EncoderError("int8 runs on ONNX Runtime only (pipeline.encoder: onnx)")
