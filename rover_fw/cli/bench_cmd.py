@@ -1,8 +1,9 @@
 """``rover-fw bench``: run the benchmark suites and print a table of medians.
 
-A suite is a file ``tests/bench/test_bench_<suite>.py`` of the source tree
-(pytest-benchmark tests); a part adds its suite by adding such a file, nothing
-here changes. Benchmarks never assert on time: they measure, this prints.
+A suite is a file ``tests/bench/test_*.py`` of the source tree (pytest-benchmark
+tests), named ``test_bench_<suite>.py`` or ``test_<suite>_bench.py``; a part adds
+its suite by adding such a file, nothing here changes. Benchmarks never assert on
+time: they measure, this prints.
 """
 
 from __future__ import annotations
@@ -17,12 +18,17 @@ from pathlib import Path
 from typing import Any
 
 BENCH_DIR = Path(__file__).resolve().parents[2] / "tests" / "bench"
-PREFIX = "test_bench_"
+
+
+def suite_name(path: Path | str) -> str:
+    """``test_bench_perception.py`` and ``test_sim_bench.py`` -> ``perception``, ``sim``."""
+    stem = Path(path).stem.removeprefix("test_")
+    return stem.removeprefix("bench_").removesuffix("_bench")
 
 
 def suites(bench_dir: Path = BENCH_DIR) -> dict[str, Path]:
-    """Suite name -> file, from ``tests/bench/test_bench_<name>.py``."""
-    return {p.stem.removeprefix(PREFIX): p for p in sorted(bench_dir.glob(f"{PREFIX}*.py"))}
+    """Suite name -> file, for every ``tests/bench/test_*.py``."""
+    return {suite_name(p): p for p in sorted(bench_dir.glob("test_*.py"))}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,7 +46,7 @@ def median_table(report: dict[str, Any], load: tuple[float, float, float] | None
     rows = ["| suite | benchmark | median (ms) | IQR (ms) | rounds |", "|---|---|---:|---:|---:|"]
     for bench in report.get("benchmarks", []):
         stats = bench["stats"]
-        suite = Path(bench["fullname"].split("::")[0]).stem.removeprefix(PREFIX)
+        suite = suite_name(bench["fullname"].split("::")[0])
         rows.append(
             f"| {suite} | {bench['name']} | {stats['median'] * 1e3:.2f} | "
             f"{stats['iqr'] * 1e3:.2f} | {stats['rounds']} |"

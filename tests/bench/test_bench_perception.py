@@ -62,15 +62,27 @@ def test_slicer_640x480_to_6_tiles(benchmark, frame: Frame) -> None:
     assert tiles.batch.shape == (6, 3, 224, 224)
 
 
-def test_torch_fp32_6_tiles(benchmark, artefacts, batch) -> None:
-    out = benchmark.pedantic(artefacts["torch"].encode_images, args=(batch,), **ROUNDS)
+@pytest.mark.parametrize("threads", [None, 1])
+def test_torch_fp32_6_tiles(benchmark, artefacts, batch, threads: int | None) -> None:
+    import torch
+
+    default = torch.get_num_threads()
+    torch.set_num_threads(threads or default)
+    benchmark.name = f"torch_fp32_6_tiles ({threads or default} threads)"
+    try:
+        out = benchmark.pedantic(artefacts["torch"].encode_images, args=(batch,), **ROUNDS)
+    finally:
+        torch.set_num_threads(default)
     assert out.shape == (6, 512)
 
 
+@pytest.mark.parametrize("threads", [None, 1])
 @pytest.mark.parametrize("precision", ["fp32", "int8"])
-def test_ort_6_tiles(benchmark, artefacts, batch, precision: str) -> None:
-    enc = OrtEncoder(artefacts["onnx"], model=MODEL, precision=precision, device="cpu")
-    benchmark.name = f"ort_{precision}_6_tiles"
+def test_ort_6_tiles(benchmark, artefacts, batch, precision: str, threads: int | None) -> None:
+    enc = OrtEncoder(
+        artefacts["onnx"], model=MODEL, precision=precision, device="cpu", threads=threads
+    )
+    benchmark.name = f"ort_{precision}_6_tiles ({threads or 'default'} threads)"
     out = benchmark.pedantic(enc.encode_images, args=(batch,), **ROUNDS)
     assert out.shape == (6, 512)
 

@@ -14,8 +14,9 @@ def test_suites_are_the_bench_files(tmp_path: Path) -> None:
     assert "perception" in suites()
     assert suites()["perception"] == BENCH_DIR / "test_bench_perception.py"
     (tmp_path / "test_bench_decision.py").write_text("")
+    (tmp_path / "test_sim_bench.py").write_text("")
     (tmp_path / "helper.py").write_text("")
-    assert list(suites(tmp_path)) == ["decision"]
+    assert list(suites(tmp_path)) == ["decision", "sim"]
 
 
 def test_median_table_from_pytest_benchmark_json() -> None:
