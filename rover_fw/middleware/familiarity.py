@@ -31,6 +31,7 @@ from typing import Literal
 
 import numpy as np
 
+from rover_fw.config.schema import Familiarity
 from rover_fw.middleware.base import Embedded, Middleware, cosines
 
 MergeStrategy = Literal["count", "rolling"]
@@ -63,6 +64,11 @@ class FamiliaritySettings:
             raise ValueError(f"rolling_lambda {self.rolling_lambda} outside (0, 1]")
         if self.capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {self.capacity}")
+
+    @classmethod
+    def from_config(cls, section: Familiarity) -> FamiliaritySettings:
+        """The settings of the config's ``familiarity`` section."""
+        return cls(**section.model_dump())
 
 
 class FamiliarityMiddleware(Middleware):

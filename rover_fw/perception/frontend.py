@@ -116,19 +116,8 @@ class PerceptionFrontend:
         cache = TextEmbeddingCache(Path(prompts.cache_dir).expanduser())
         nav_db = load_database(prompts.navigability)
         navigability = ContrastMiddleware.build(nav_db, encoder, cache, prompts.temperature)
-        fam = config.familiarity
         familiarity = FamiliarityMiddleware(
-            encoder.embed_dim,
-            FamiliaritySettings(
-                threshold=fam.threshold,
-                floor=fam.floor,
-                merge=fam.merge,
-                rolling_lambda=fam.rolling_lambda,
-                capacity=fam.capacity,
-                half_life_s=fam.half_life_s,
-                min_strength=fam.min_strength,
-                min_std=fam.min_std,
-            ),
+            encoder.embed_dim, FamiliaritySettings.from_config(config.familiarity)
         )
         front = cls(slicer, encoder, navigability, familiarity, None, cache, prompts.temperature)
         text = target_text if target_text is not None else prompts.target_text
