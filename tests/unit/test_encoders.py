@@ -308,3 +308,12 @@ def test_cli_model_export_and_random_checkpoint(tmp_path: Path, tiny, capsys) ->
     )
     assert "no such weights file" in capsys.readouterr().err
     assert main(["model", "export", "--model", TINY_MODEL, "--out", str(out_dir)]) == 2
+
+
+def test_only_the_clip_bpe_tokenizer_is_exported() -> None:
+    from open_clip.tokenizer import SimpleTokenizer
+
+    with pytest.raises(ValueError, match="only open_clip's CLIP BPE tokenizer"):
+        tokenizer_from_open_clip(SimpleTokenizer(clean="canonicalize"))
+    with pytest.raises(ValueError, match="this model uses object"):
+        tokenizer_from_open_clip(object())

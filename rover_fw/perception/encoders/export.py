@@ -31,6 +31,7 @@ import onnxruntime as ort
 import torch
 from onnxruntime.quantization import QuantType, quantize_dynamic
 
+from rover_fw.perception.encoders.base import EncoderError
 from rover_fw.perception.encoders.open_clip_loader import LoadedModel, load_open_clip
 from rover_fw.perception.encoders.ort_backend import METADATA, tower_file
 from rover_fw.perception.encoders.tokenizer import tokenizer_from_open_clip
@@ -127,6 +128,10 @@ def _min_cos(a: np.ndarray, b: np.ndarray) -> float:
 def export_loaded(loaded: LoadedModel, out_dir: Path, int8: bool = True) -> ExportReport:
     """Write the export directory for an already loaded model."""
     start = time.perf_counter()
+    try:  # refuse before the slow part
+        tokenizer = tokenizer_from_open_clip(loaded.tokenizer)
+    except ValueError as exc:
+        raise EncoderError(f"{loaded.info.name}: {exc}") from None
     out_dir.mkdir(parents=True, exist_ok=True)
     info, model = loaded.info, loaded.model.float().cpu().eval()
     report = ExportReport(out_dir)
@@ -156,7 +161,7 @@ def export_loaded(loaded: LoadedModel, out_dir: Path, int8: bool = True) -> Expo
             got = session.run(None, {input_name: data})[0]
             report.agreement[f"{tower}/{precision}"] = _min_cos(got, ref[tower])
             report.files.append(name)
-    tokenizer_from_open_clip(loaded.tokenizer).save(str(out_dir / "tokenizer.json"))
+    tokenizer.save(str(out_dir / "tokenizer.json"))
     report.files.append("tokenizer.json")
     meta = {
         "format": FORMAT,

@@ -50,7 +50,18 @@ def build_tokenizer(encoder: dict[str, int], merges: Sequence[tuple[str, str]]) 
 
 
 def tokenizer_from_open_clip(simple: Any) -> Tokenizer:
-    """Convert an ``open_clip.tokenizer.SimpleTokenizer`` (export time only)."""
+    """Convert an ``open_clip.tokenizer.SimpleTokenizer`` (export time only).
+
+    Other tokenizers (Hugging Face ones of SigLIP-style models) or other cleaning
+    modes would not be reproduced exactly, so they are refused.
+    """
+    kind = type(simple).__name__
+    clean = getattr(getattr(simple, "clean_fn", None), "__name__", "")
+    if kind != "SimpleTokenizer" or clean != "_clean_lower" or simple.reduction_fn is not None:
+        raise ValueError(
+            f"only open_clip's CLIP BPE tokenizer with clean='lower' can be exported for the "
+            f"torch-free runtime (this model uses {kind}, clean {clean or 'unknown'})"
+        )
     merges = sorted(simple.bpe_ranks, key=simple.bpe_ranks.get)
     return build_tokenizer(simple.encoder, merges)
 
