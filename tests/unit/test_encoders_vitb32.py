@@ -56,19 +56,23 @@ def test_vitb32_ort_fp32_and_int8_agree_with_torch_per_tile(vitb32) -> None:
     fp32 = OrtEncoder(onnx_dir, model="ViT-B-32", precision="fp32", device="cpu")
     int8 = OrtEncoder(onnx_dir, model="ViT-B-32", precision="int8", device="cpu")
     assert fp32.model_id == torch_enc.model_id and fp32.embed_dim == 512
-    for seed in range(2):
+    for seed in range(4):
         batch = slicer.slice(Frame(camera_frame(seed), 0.0)).batch
         ref = torch_enc.encode_images(batch)
         ref_tiles.append(ref)
         fp32_cos.append((fp32.encode_images(batch) * ref).sum(axis=1))
         int8_cos.append((int8.encode_images(batch) * ref).sum(axis=1))
     fp32_cos, int8_cos = np.concatenate(fp32_cos), np.concatenate(int8_cos)
-    assert fp32_cos.shape == (12,)
+    assert fp32_cos.shape == (24,)
+    print(
+        f"ViT-B-32 per-tile cos: fp32 min {fp32_cos.min():.6f}, "
+        f"int8 min {int8_cos.min():.6f} mean {int8_cos.mean():.6f}"
+    )
     assert fp32_cos.min() >= 0.9999, fp32_cos
     assert int8_cos.min() >= 0.999, int8_cos
     # the tiles really differ, so agreement is not the trivial "all embeddings alike"
     ref = np.concatenate(ref_tiles)
-    assert (ref @ ref.T)[np.triu_indices(12, 1)].min() < 0.999
+    assert (ref @ ref.T)[np.triu_indices(24, 1)].min() < 0.999
 
 
 def test_vitb32_text_towers_agree_with_torch(vitb32) -> None:
