@@ -87,6 +87,11 @@ class SimCamera(Camera):
         self._ticking = False
         self._closed = False
         self._cond = threading.Condition()
+        # The EGL plugin sets up a framebuffer per image size on first use, and doing
+        # that on any thread but the one that made the GL context segfaults (seen
+        # here with Mesa llvmpipe). The camera is built on the world's thread, so it
+        # renders its size once now; the loop thread then reuses that framebuffer.
+        world.render(self.width, self.height, self.hfov_deg)
 
     @classmethod
     def from_spec(cls, spec: DeviceSpec, **context: Any) -> SimCamera:

@@ -1,0 +1,184 @@
+"""Launching a mission: pick the perception source, run the firmware, write the report.
+
+Shared by ``rover-fw run`` (hardware) and ``rover-fw sim`` (the same firmware against
+the simulated devices), so both show the same progress and write the same report.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from rich.console import Console
+from rich.live import Live
+from rich.text import Text
+
+from rover_fw.config.schema import RoverConfig
+from rover_fw.perception.encoders.base import EncoderError
+from rover_fw.runtime.devices import DeviceSet
+from rover_fw.runtime.firmware import Firmware, PerceptionSource
+from rover_fw.runtime.recorder import Recorder
+from rover_fw.runtime.report import MapLayer, MissionSummary
+
+log = logging.getLogger(__name__)
+
+OracleFactory = Callable[[DeviceSet], PerceptionSource]
+
+
+class PerceptionUnavailableError(RuntimeError):
+    """The requested perception source cannot be built here; the message says why."""
+
+
+def build_clip(config: RoverConfig, target: str) -> PerceptionSource:
+    """CLIP perception as configured; when ONNX has no export, fall back to the torch hub cache."""
+    from rover_fw.perception.frontend import PerceptionFrontend
+
+    try:
+        return PerceptionFrontend.from_config(config, target)
+    except EncoderError as first:
+        pipe = config.pipeline
+        if pipe.encoder != "onnx" or pipe.weights is not None:
+            raise
+        torch_pipe = pipe.model_copy(update={"encoder": "torch"})
+        try:
+            return PerceptionFrontend.from_config(
+                config.model_copy(update={"pipeline": torch_pipe}), target
+            )
+        except EncoderError as second:
+            raise EncoderError(f"{first}; and with torch: {second}") from None
+
+
+def choose_perception(
+    config: RoverConfig,
+    target: str,
+    devices: DeviceSet,
+    oracle: OracleFactory | None,
+) -> tuple[PerceptionSource, str]:
+    """The perception source and its label: ``pipeline.perception`` clip, oracle or auto.
+
+    ``auto`` takes CLIP where weights exist and otherwise the oracle, which only a
+    simulation offers; the fallback is logged and the label says ``oracle``.
+    """
+    mode = config.pipeline.perception
+    if mode in ("clip", "auto"):
+        try:
+            return build_clip(config, target), "clip"
+        except EncoderError as exc:
+            if mode == "clip" or oracle is None:
+                raise PerceptionUnavailableError(f"CLIP perception unavailable: {exc}") from None
+            log.warning("perception auto: CLIP unavailable (%s); using the ORACLE (sim only)", exc)
+    if oracle is None:
+        raise PerceptionUnavailableError(
+            "pipeline.perception oracle exists only in simulation (rover-fw sim)"
+        )
+    return oracle(devices), "oracle"
+
+
+@dataclass
+class MissionResult:
+    summary: MissionSummary
+    report: Path
+    recording: Path | None
+
+
+class ProgressView:
+    """One status line: rich Live on a terminal, a log line every few seconds otherwise."""
+
+    def __init__(self, console: Console | None = None, every_s: float = 5.0) -> None:
+        self.console = console or Console(stderr=True)
+        self.every_s = every_s
+        self._live: Live | None = None
+        self._last = -math.inf
+
+    def __enter__(self) -> ProgressView:
+        if self.console.is_terminal:
+            self._live = Live(Text(""), console=self.console, refresh_per_second=4)
+            self._live.__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._live is not None:
+            self._live.__exit__(None, None, None)
+
+    def line(self, fw: Firmware) -> str:
+        m, pose = fw.mission, fw.snapshot().pose
+        dist = f"{pose.distance:6.2f} m" if pose is not None else "   n/a"
+        delay = fw.meter.percentile(50)
+        halt = f"  HOLD: {', '.join(fw.supervisor.reasons)}" if fw.supervisor.halted else ""
+        return (
+            f"t={m.mission_time():6.1f} s  state={m.state:<11} distance={dist}  "
+            f"frames={fw.log.frames:5d}  delay p50="
+            f"{'n/a' if math.isnan(delay) else f'{delay * 1000:.0f} ms'}  "
+            f"[{fw.perception_label}]{halt}"
+        )
+
+    def __call__(self, fw: Firmware) -> None:
+        text = self.line(fw)
+        if self._live is not None:
+            self._live.update(Text(text))
+        elif time.monotonic() - self._last >= self.every_s:
+            self._last = time.monotonic()
+            print(text, file=sys.stderr, flush=True)
+
+
+def run_mission(
+    config: RoverConfig,
+    devices: DeviceSet,
+    *,
+    target: str,
+    out_dir: Path,
+    timeout_s: float,
+    oracle: OracleFactory | None = None,
+    truth: Callable[[], tuple[float, float, float]] | None = None,
+    layer: MapLayer | None = None,
+    gcs: bool = True,
+    annotate: Callable[[MissionSummary], None] | None = None,
+) -> MissionResult:
+    """Run one mission on opened ``devices`` until it ends or ``timeout_s`` (wall) pass.
+
+    ``annotate`` adds what only the caller knows (the simulation's ground truth) to
+    the summary before the report is written.
+    """
+    perception, label = choose_perception(config, target, devices, oracle)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    recorder = (
+        Recorder.for_mission(
+            config,
+            devices.clock,
+            name=target,
+            folder=out_dir,
+            metadata={"perception": label, "target": target},
+        )
+        if config.recorder.enabled
+        else None
+    )
+    fw = Firmware(
+        config,
+        devices,
+        perception,
+        target=target,
+        perception_label=label,
+        recorder=recorder,
+        gcs=gcs,
+        truth=truth,
+    )
+    try:
+        fw.start()
+        with ProgressView() as view:
+            ended = fw.wait(timeout_s, progress=view)
+        if not ended:
+            log.warning("mission did not end within %.0f s; stopping", timeout_s)
+    finally:
+        fw.stop()
+        if recorder is not None:
+            recorder.close()
+    summary = fw.summary()
+    if annotate is not None:
+        annotate(summary)
+    report = fw.write_report(out_dir, layer, summary)
+    return MissionResult(summary, report, recorder.path if recorder is not None else None)
