@@ -23,6 +23,7 @@ COMMANDS = (
     "rover_fw.cli.bench_cmd",
     "rover_fw.cli.teleop_cmd",
     "rover_fw.cli.sim_cmd",
+    "rover_fw.cli.replay_cmd",
 )
 
 
