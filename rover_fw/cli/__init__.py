@@ -22,6 +22,7 @@ COMMANDS = (
     "rover_fw.cli.model_cmd",
     "rover_fw.cli.bench_cmd",
     "rover_fw.cli.teleop_cmd",
+    "rover_fw.cli.run_cmd",
     "rover_fw.cli.sim_cmd",
     "rover_fw.cli.replay_cmd",
 )

@@ -17,6 +17,7 @@ import logging
 import threading
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -94,6 +95,9 @@ class SimEscNode(ABC):
         self._telemetry = threading.Event()
         self._telemetry.set()
         self.commands_received = 0
+        #: called as ``on_command(esc_id, target_rpm, time.monotonic())`` for every setpoint
+        #: received, so tests can check what reached the bus (e.g. nothing while halted)
+        self.on_command: Callable[[int, float, float], None] | None = None
         self.statuses_sent = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"{name}-sim", daemon=True)
@@ -182,6 +186,8 @@ class SimEscNode(ABC):
             self._command_times[esc_id].append(time.monotonic())
             self._timed_out[esc_id] = False
         self.commands_received += 1
+        if self.on_command is not None:
+            self.on_command(esc_id, target_rpm, time.monotonic())
 
     @abstractmethod
     def _service(self, deadline: float) -> None:

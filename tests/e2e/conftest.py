@@ -1,0 +1,17 @@
+"""Whole-firmware tests against the simulated rover; they need PyBullet rendering."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+BUNDLED_MAP = (
+    Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
+)
+
+
+@pytest.fixture(scope="session")
+def bundled_map() -> Path:
+    pytest.importorskip("pybullet")
+    return BUNDLED_MAP

@@ -1,0 +1,105 @@
+"""While the LiDAR kill-switch holds, no non-zero wheel command reaches the CAN bus.
+
+The whole firmware runs against the simulated rover: real DroneCAN driver, sim ESC
+node on the bus, sim FC over UDP, sim LD06 in a pty. Perception is scripted to say
+"everything ahead is free", so the mission drives straight at a box and only the
+supervisor stands between the rover and the box.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hal.types import Frame
+from rover_fw.config.schema import RoverConfig
+from rover_fw.perception.result import Perception
+from rover_fw.runtime.devices import DeviceSet
+from rover_fw.runtime.firmware import Firmware
+from rover_fw.runtime.trips import SupervisorEvent
+
+pytestmark = pytest.mark.slow
+
+
+class AllFree:
+    """Scripted perception: every tile navigable, no target, nothing familiar."""
+
+    def preprocess(self, frame: Frame) -> Frame:
+        return frame
+
+    def infer(self, frame: Frame) -> Frame:
+        return frame
+
+    def correlate(self, frame: Frame) -> Perception:
+        ones = np.ones((2, 3), np.float32)
+        return Perception(ones, -ones, 0 * ones, 40 * ones, stamp=frame.stamp, seq=frame.seq)
+
+    def reset_mission(self) -> None:
+        pass
+
+
+def test_no_nonzero_command_on_the_bus_while_the_lidar_halt_holds(bundled_map: Path) -> None:
+    from sim_hal.rig import SimRig
+
+    config = RoverConfig.model_validate(
+        {
+            "ablation": {"look_around": False},
+            "gcs": {"endpoint": None},
+            "recorder": {"enabled": False},
+            "camera": {"width": 160, "height": 120},
+        }
+    )
+    rig = SimRig(config, bundled_map, start=(0.0, -1.0, 1.5708), target_at=None)
+    rig.world.add_prop("box", 0.0, 0.6)  # 1.6 m straight ahead
+    commands: list[tuple[float, int, float]] = []
+    lock = threading.Lock()
+
+    def on_command(esc_id: int, rpm: float, t: float) -> None:
+        with lock:
+            commands.append((t, esc_id, rpm))
+
+    rig.esc.on_command = on_command
+    halts: list[list[float]] = []  # [trip time, resume time] in time.monotonic
+
+    fw_config = rig.firmware_config()
+    rig.start()
+    devices = DeviceSet.from_config(fw_config, **rig.device_context())
+    fw = Firmware(fw_config, devices, AllFree(), target="nothing", gcs=False)
+    on_event = fw._on_event
+
+    def record(event: SupervisorEvent) -> None:
+        if event.check == "lidar_proximity":
+            if event.kind == "trip":
+                halts.append([time.monotonic(), float("inf")])
+            elif event.kind == "resume" and halts:
+                halts[-1][1] = time.monotonic()
+        on_event(event)
+
+    fw.supervisor._on_event = record
+    try:
+        fw.start()
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not (halts and time.monotonic() - halts[0][0] > 3):
+            time.sleep(0.1)
+    finally:
+        fw.stop()
+        devices.close()
+        contacts = rig.world.contact_count
+        gap = rig.world.robot_pose().y
+        rig.close()
+    assert halts, "the rover never reached the box"
+    assert any(rpm != 0 for _, _, rpm in commands), "the rover never drove"
+    period = 1.0 / fw_config.esc.command_rate_hz
+    in_flight = 2 * period  # a frame already on the bus when the halt was decided
+    checked = 0
+    for start, end in halts:
+        for t, esc_id, rpm in commands:
+            if start + in_flight <= t <= end:
+                checked += 1
+                assert rpm == 0, f"ESC {esc_id} got {rpm} rpm {t - start:.3f} s into a halt"
+    assert checked > 4 * 5, "too few commands inside the halts to show anything"
+    assert contacts == 0 and gap < 0.6 - 0.22  # stopped short of the box, never touched it
