@@ -1,0 +1,90 @@
+"""``rover-fw run`` on "hardware": real drivers on real wires, CLIP on an OpenCV camera.
+
+The far ends of the wires are the simulator's devices (ESC node on a virtual CAN bus
+in this process, MAVLink vehicle on loopback UDP, LD06 in a pty); the camera is a
+video file through OpenCV and perception is CLIP with random weights exported to
+ONNX, so this is the command a rover runs, minus the hardware.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from rover_fw.cli import main
+from rover_fw.perception.result import Perception
+from rover_fw.runtime.recording import Recording
+
+pytestmark = pytest.mark.slow
+
+
+def _video(path: Path, frames: int = 40) -> Path:
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (320, 240))
+    ramp = np.linspace(0, 255, 320, dtype=np.uint8)[None, :, None]
+    for i in range(frames):
+        writer.write(np.ascontiguousarray(np.broadcast_to(ramp, (240, 320, 3)) // (1 + i % 3)))
+    writer.release()
+    return path
+
+
+def test_run_command_drives_real_drivers_with_clip(bundled_map: Path, tmp_path: Path) -> None:
+    pytest.importorskip("open_clip")
+    from rover_fw.config.schema import RoverConfig
+    from rover_fw.perception.encoders.export import export_model
+    from rover_fw.perception.encoders.random_weights import (
+        TINY_MODEL,
+        make_random_checkpoint,
+        write_model_config,
+    )
+    from sim_hal.rig import SimRig
+
+    model_config = write_model_config(tmp_path)
+    weights = make_random_checkpoint(TINY_MODEL, tmp_path / "w.pt", model_config, seed=2)
+    export_model(
+        TINY_MODEL, tmp_path / "onnx", weights=str(weights), model_config_file=str(model_config)
+    )
+    rig = SimRig(RoverConfig(), bundled_map, target_at=None)
+    try:
+        rig.start()
+        sim_devices = rig.firmware_config().devices
+        video = _video(tmp_path / "corridor.avi")
+        config = tmp_path / "rover.yaml"
+        config.write_text(
+            "devices:\n"
+            f"  esc: '{sim_devices.esc}'\n"
+            f"  fc: '{sim_devices.fc}'\n"
+            f"  camera: 'opencv:{video}'\n"
+            f"  lidar: '{sim_devices.lidar}'\n"
+            "  clock: system\n"
+            f"pipeline: {{encoder: onnx, model: {TINY_MODEL}, weights: '{tmp_path / 'onnx'}',"
+            " device: cpu}\n"
+            f"prompts: {{cache_dir: '{tmp_path / 'cache'}'}}\n"
+            "gcs: {endpoint: null}\n"
+        )
+        code = main(
+            [
+                "run",
+                "--config",
+                str(config),
+                "--target",
+                "a brown teddy bear",
+                "--timeout",
+                "8",
+                "--out",
+                str(tmp_path / "out"),
+            ]
+        )
+    finally:
+        rig.close()
+    assert code == 1  # stopped by --timeout, not a success
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "| perception | clip |" in report and "oracle" not in report
+    recording = next((tmp_path / "out").glob("*.mcap"))
+    rec = Recording(recording)
+    perceptions = [r for r in rec if isinstance(r, Perception)]
+    assert len(perceptions) >= 3 and {p.source for p in perceptions} == {"clip"}
+    assert rec.counts["Frame"] >= 3 and rec.counts["Pose"] >= 3
+    assert rig.esc.commands_received > 50  # the DroneCAN driver kept the node commanded
