@@ -4,7 +4,11 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: test test-fast lint bench clean
+.PHONY: demo test test-fast lint bench clean
+
+DEMO_MAP    := rover_fw/assets/maps/aws_small_warehouse/map.yaml
+DEMO_TARGET := a brown teddy bear
+DEMO_OUT    := out/demo
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,6 +19,13 @@ $(STAMP): pyproject.toml constraints.txt
 	  || echo "warning: could not install graphviz; rover-fw diagram needs it"; \
 	  else echo "note: install the Debian package graphviz (dot) for rover-fw diagram"; fi; }
 	touch $(STAMP)
+
+# A simulated mission on the bundled AWS warehouse map, teddy bear placed at the map's
+# "target" place; CLIP where weights exist, otherwise the (labelled) oracle.
+demo: $(STAMP)
+	$(BIN)/rover-fw sim --map $(DEMO_MAP) --target "$(DEMO_TARGET)" --perception auto \
+	  --out $(DEMO_OUT) --timeout 300
+	@echo "demo report: $(DEMO_OUT)/report.md"
 
 test: $(STAMP)
 	$(BIN)/ruff check .
