@@ -31,6 +31,7 @@ class SimClock(Clock):
         self._t = float(start)
         self._cond = threading.Condition()
         self._drivers = 0
+        self._waiting = 0
         self.stall_timeout_s = stall_timeout_s
         self.stalls = 0
 
@@ -52,6 +53,12 @@ class SimClock(Clock):
     def driven(self) -> bool:
         with self._cond:
             return self._drivers > 0
+
+    @property
+    def waiting(self) -> int:
+        """Threads blocked in a driven :meth:`sleep` right now."""
+        with self._cond:
+            return self._waiting
 
     def attach(self) -> None:
         """A loop starts driving the clock."""
@@ -80,18 +87,22 @@ class SimClock(Clock):
             deadline = self._t + seconds
             last_t = self._t
             last_progress = time.monotonic()
-            while self._t < deadline:
-                if self._drivers == 0:
-                    self._t = deadline
-                    self._cond.notify_all()
-                    return
-                self._cond.wait(_WAIT_SLICE_S)
-                wall = time.monotonic()
-                if self._t != last_t:
-                    last_t, last_progress = self._t, wall
-                elif wall - last_progress >= self.stall_timeout_s:
-                    self.stalls += 1
-                    return
+            self._waiting += 1
+            try:
+                while self._t < deadline:
+                    if self._drivers == 0:
+                        self._t = deadline
+                        self._cond.notify_all()
+                        return
+                    self._cond.wait(_WAIT_SLICE_S)
+                    wall = time.monotonic()
+                    if self._t != last_t:
+                        last_t, last_progress = self._t, wall
+                    elif wall - last_progress >= self.stall_timeout_s:
+                        self.stalls += 1
+                        return
+            finally:
+                self._waiting -= 1
 
     def wait_until(self, t: float) -> None:
         """Sleep until simulated time ``t`` (no-op when it has passed)."""

@@ -184,13 +184,13 @@ sim:                                    # the simulated world behind the sim dev
   real_time_factor: 1.0                 # simulated seconds per wall second; 0 = as fast as the host allows
   seed: 0                               # seeds every random choice of the world and the oracle error model
   camera_rate_hz: 10.0                  # frames the sim camera renders per simulated second
-  camera_forward_m: 0.25                # lens ahead of the robot centre (keeps the robot body out of view)
+  camera_forward_m: 0.2                 # lens ahead of the robot centre; keep it inside robot_radius_m
   lidar_height_m: 0.15                  # height of the simulated LiDAR's scan plane above the floor
   robot_height_m: 0.25                  # height of the robot's collision cylinder (radius geometry.robot_radius_m)
   wall_height_m: 2.0                    # occupied map cells are extruded this high
   wall_cell_m: 0.05                     # finer maps are merged to the largest cell size not above this
   unknown_cells: occupied               # unknown map cells become walls (occupied) or floor (free)
-  near_clip_m: 0.05                     # camera near plane
+  near_clip_m: 0.01                     # camera near plane (a wall touching the robot stays in view)
   far_clip_m: 40.0                      # camera far plane; farther pixels have depth = this
   clock_stall_timeout_s: 2.0            # a sim clock sleep returns after this many wall seconds without progress
   max_contacts: 10000                   # collision contacts kept in world.contacts (the count goes on)

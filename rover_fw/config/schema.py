@@ -310,13 +310,13 @@ class Sim(Section):
     real_time_factor: NonNegative = 1.0
     seed: int = 0
     camera_rate_hz: Annotated[float, Field(gt=0, le=120)] = 10.0
-    camera_forward_m: Annotated[float, Field(ge=0, le=2)] = 0.25
+    camera_forward_m: Annotated[float, Field(ge=0, le=2)] = 0.2
     lidar_height_m: Annotated[float, Field(gt=0, le=2)] = 0.15
     robot_height_m: Annotated[float, Field(gt=0, le=2)] = 0.25
     wall_height_m: Annotated[float, Field(gt=0, le=20)] = 2.0
     wall_cell_m: Annotated[float, Field(gt=0, le=1)] = 0.05
     unknown_cells: Literal["occupied", "free"] = "occupied"
-    near_clip_m: Annotated[float, Field(gt=0, le=1)] = 0.05
+    near_clip_m: Annotated[float, Field(gt=0, le=1)] = 0.01
     far_clip_m: Annotated[float, Field(gt=1, le=1000)] = 40.0
     clock_stall_timeout_s: Positive = 2.0
     max_contacts: Annotated[int, Field(ge=1, le=10_000_000)] = 10_000

@@ -10,7 +10,9 @@ of the client, so the two are never mixed in one world.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import logging
+import math
 import os
 import pkgutil
 import sys
@@ -21,6 +23,8 @@ from typing import Any, Literal
 import numpy as np
 
 Backend = Literal["auto", "egl", "tiny"]
+AXIS_TOLERANCE = 1e-6
+AXIS_DODGE_RAD = 1e-5
 
 log = logging.getLogger(__name__)
 
@@ -31,21 +35,50 @@ class RenderBackendError(RuntimeError):
 
 @contextlib.contextmanager
 def quiet_stdout() -> Iterator[None]:
-    """Silence C-level stdout (the EGL plugin prints its GL strings there)."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # pytest capture, no real fd
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
+    """Silence C-level stdout and stderr: the EGL plugin prints its device choice and GL
+    strings there on load and on each new image size (failures show in return codes)."""
+    fds = []
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+            fds.append(stream.fileno())
+        except (AttributeError, OSError, ValueError):  # replaced streams (pytest capture)
+            continue
+    _flush_c_stdio()
+    saved = [os.dup(fd) for fd in fds]
     try:
         with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), fd)
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
         yield
     finally:
-        os.dup2(saved, fd)
-        os.close(saved)
+        _flush_c_stdio()  # C's buffered output still belongs to /dev/null
+        for fd, copy in zip(fds, saved, strict=True):
+            os.dup2(copy, fd)
+            os.close(copy)
+
+
+def _flush_c_stdio() -> None:
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)
+
+
+def off_axis(
+    eye: tuple[float, float, float], target: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """``target`` turned by AXIS_DODGE_RAD about the eye when the view is (nearly) along x or y.
+
+    TinyRenderer does not clip triangles at the camera plane: a view exactly along a
+    grid axis puts wall-mesh vertices (on a 5 cm grid) exactly on that plane, w = 0 in
+    float32, and the rasterizer never returns (seen at yaw = pi/2 on the bundled map).
+    A 1e-5 rad turn moves them off it and is invisible (0.4 mm at 40 m).
+    """
+    dx, dy = target[0] - eye[0], target[1] - eye[1]
+    flat = math.hypot(dx, dy)
+    if flat == 0.0 or min(abs(dx), abs(dy)) > AXIS_TOLERANCE * flat:
+        return target
+    c, s = math.cos(AXIS_DODGE_RAD), math.sin(AXIS_DODGE_RAD)
+    return (eye[0] + c * dx - s * dy, eye[1] + s * dx + c * dy, target[2])
 
 
 @dataclass(frozen=True)
@@ -61,11 +94,11 @@ class Engine:
     """Owns the PyBullet client: connect, pick the renderer, render, disconnect."""
 
     def __init__(self, backend: Backend = "auto") -> None:
-        import pybullet
+        with quiet_stdout():  # the import prints pybullet's build time
+            import pybullet
 
-        self.p: Any = pybullet
-        with quiet_stdout():
             self.client = pybullet.connect(pybullet.DIRECT)
+        self.p: Any = pybullet
         if self.client < 0:
             raise RenderBackendError("pybullet.connect(DIRECT) failed")
         self._plugin = -1
@@ -134,6 +167,7 @@ class Engine:
     ) -> CameraImage:
         """Render from ``eye`` looking at ``target`` (z up) with a vertical FOV."""
         p = self.p
+        target = off_axis(eye, target)
         view = np.asarray(p.computeViewMatrix(eye, target, (0.0, 0.0, 1.0))).reshape(4, 4).T
         proj = (
             np.asarray(p.computeProjectionMatrixFOV(vfov_deg, width / height, near, far))

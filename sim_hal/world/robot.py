@@ -4,8 +4,9 @@ Kinematic rather than dynamic: the ESC model already decides the wheel speeds,
 so the world only has to integrate them and refuse motion into obstacles. Each
 step is cut into sub-steps no longer than a quarter of the radius (a swept test:
 nothing thinner than that can be tunnelled through at any speed); a sub-step that
-would penetrate an obstacle slides along the contact's tangent when that is free,
-and otherwise stops. Every blocked step is recorded as a :class:`Contact`.
+would penetrate an obstacle is shortened by bisection to end at the obstacle, and
+the rest of it slides along the contact's tangent when that is free, else stops.
+Every blocked step is recorded as a :class:`Contact`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 from sim_hal.world.scene import Scene
 
 PENETRATION_TOLERANCE_M = 1e-3
+BISECT_STEPS = 6  # a blocked sub-step (<= radius/4) ends within 1/64 of it of the obstacle
 ROBOT_GROUP = 1 << 4  # collision filter group of the robot (Bullet's static bodies are group 2)
 RAY_MASK = 0xFFFF & ~ROBOT_GROUP  # ray casts hit everything but the robot
 ALL_MASK = 0xFFFF
@@ -134,22 +136,38 @@ class RobotBody:
                     self.y += sy
                     continue
                 blocked = True
+                free = self._approach(sx, sy)  # close the gap to the obstacle
+                self.x += free * sx
+                self.y += free * sy
                 self._record(t, hit)
                 nx, ny = hit[1]
-                into = sx * nx + sy * ny
-                if into < 0.0:  # remove the part of the step that goes into the obstacle
-                    tx, ty = sx - into * nx, sy - into * ny
+                rx, ry = (1.0 - free) * sx, (1.0 - free) * sy
+                into = rx * nx + ry * ny
+                if into < 0.0:  # slide: the rest of the step less its part into the obstacle
+                    tx, ty = rx - into * nx, ry - into * ny
                     if (
                         math.hypot(tx, ty) > 1e-9
                         and self.penetration(self.x + tx, self.y + ty) is None
                     ):
                         self.x += tx
                         self.y += ty
-                        sx, sy = tx, ty
+                        along = sx * nx + sy * ny
+                        sx, sy = sx - along * nx, sy - along * ny
                         continue
                 break
         self._place(self.x, self.y)
         return Motion(self.x, self.y, self.yaw, blocked)
+
+    def _approach(self, sx: float, sy: float) -> float:
+        """Largest free fraction of the sub-step (sx, sy), by bisection to 1/64 of it."""
+        lo, hi = 0.0, 1.0
+        for _ in range(BISECT_STEPS):
+            mid = 0.5 * (lo + hi)
+            if self.penetration(self.x + mid * sx, self.y + mid * sy) is None:
+                lo = mid
+            else:
+                hi = mid
+        return lo
 
     def _record(self, t: float, hit: tuple[int, tuple[float, float]]) -> None:
         body = self.scene.bodies[hit[0]]

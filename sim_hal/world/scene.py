@@ -41,6 +41,7 @@ class Body:
     y: float
     yaw: float
     radius: float  # footprint circumradius, for placement checks
+    size: tuple[float, float, float] | None = None  # x, y, z extent of props (body frame)
 
 
 class Scene:
@@ -190,7 +191,7 @@ class Scene:
         body = self._body(vis, col, (x, y, 0.0), yaw, texture)
         radius = math.hypot(lx, ly) / 2
         label = name or f"{kind}{len(self.bodies)}"
-        return self._register(Body(body, kind, label, x, y, yaw, radius))
+        return self._register(Body(body, kind, label, x, y, yaw, radius, (lx, ly, lz)))
 
     def add_target(self, x: float, y: float, yaw: float = 0.0, name: str = "teddy") -> Body:
         """The pybullet_data teddy bear, tinted brown, sitting on the floor facing ``yaw``."""
