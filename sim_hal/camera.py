@@ -87,10 +87,9 @@ class SimCamera(Camera):
         self._ticking = False
         self._closed = False
         self._cond = threading.Condition()
-        # The EGL plugin sets up a framebuffer per image size on first use, and doing
-        # that on any thread but the one that made the GL context segfaults (seen
-        # here with Mesa llvmpipe). The camera is built on the world's thread, so it
-        # renders its size once now; the loop thread then reuses that framebuffer.
+        # Warm-up: the first EGL render at a size sets up its framebuffer (about 0.5 s
+        # on llvmpipe); do it now rather than inside the first loop step. (Which thread
+        # renders no longer matters: the world's Engine runs every render on its GL thread.)
         world.render(self.width, self.height, self.hfov_deg)
 
     @classmethod

@@ -75,7 +75,7 @@ class Oracle:
         self.config = config or camera.world.config
         self.settings = self.config.sim.oracle
         pipe = self.config.pipeline
-        self.rows, self.cols = pipe.grid_rows, pipe.grid_cols
+        self.rows, self.cols, self.overlap = pipe.grid_rows, pipe.grid_cols, pipe.overlap
         self.slicer = Slicer(
             self.rows, self.cols, pipe.overlap, InputSpec(resize_mode=pipe.tile_resize)
         )
@@ -92,7 +92,7 @@ class Oracle:
 
     def _boxes(self, height: int, width: int) -> list[tuple[int, int, int, int]]:
         """The slicer's tile boxes (y0, y1, x0, x1), near row first, left first."""
-        grid = tile_boxes(height, width, self.rows, self.cols, self.config.pipeline.overlap)
+        grid = tile_boxes(height, width, self.rows, self.cols, self.overlap)
         return [(int(a), int(b), int(c), int(d)) for a, b, c, d in grid]
 
     # -- inputs -----------------------------------------------------------------

@@ -16,13 +16,18 @@ import math
 import os
 import pkgutil
 import sys
-from collections.abc import Iterator
+import threading
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
 Backend = Literal["auto", "egl", "tiny"]
+T = TypeVar("T")
+GL_CALL_TIMEOUT_S = 120.0  # a render or scene build that takes longer is reported, not waited on
 AXIS_TOLERANCE = 1e-6
 AXIS_DODGE_RAD = 1e-5
 
@@ -91,9 +96,48 @@ class CameraImage:
 
 
 class Engine:
-    """Owns the PyBullet client: connect, pick the renderer, render, disconnect."""
+    """Owns the PyBullet client: connect, pick the renderer, render, disconnect.
+
+    The EGL plugin's GL context belongs to the thread that loaded it: visual shapes
+    created on another thread are silently never drawn, and a new image size set
+    up on another thread segfaults (both seen with Mesa llvmpipe). So the client
+    lives on one *GL thread*: :meth:`on_gl` runs a function there (directly when
+    already on it), and connect, plugin, every body with a visual shape, every
+    render and the disconnect go through it. Ray casts and collision queries touch
+    no GL and run on the caller's thread; the world's lock serialises them all.
+    """
 
     def __init__(self, backend: Backend = "auto") -> None:
+        self._gl = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-gl")
+        self._gl_ident: int | None = None
+        self.client = -1
+        self._plugin = -1
+        self._sizes: set[tuple[int, int]] = set()  # EGL prints its GL strings on each new size
+        self.backend: Literal["egl", "tiny"] = "tiny"
+        try:
+            self.on_gl(self._connect, backend)
+        except BaseException:
+            self.close()
+            raise
+
+    def on_gl(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+        """Run ``fn`` on the GL thread and return its result (or raise its exception)."""
+        if threading.get_ident() == self._gl_ident:
+            return fn(*args, **kwargs)
+        future = self._gl.submit(self._mark_and_call, fn, args, kwargs)
+        try:
+            return future.result(timeout=GL_CALL_TIMEOUT_S)
+        except FutureTimeout:
+            raise RenderBackendError(
+                f"the GL thread did not finish {getattr(fn, '__name__', fn)} "
+                f"in {GL_CALL_TIMEOUT_S:.0f} s"
+            ) from None
+
+    def _mark_and_call(self, fn: Callable[..., T], args: tuple, kwargs: dict) -> T:
+        self._gl_ident = threading.get_ident()
+        return fn(*args, **kwargs)
+
+    def _connect(self, backend: Backend) -> None:
         with quiet_stdout():  # the import prints pybullet's build time
             import pybullet
 
@@ -101,15 +145,11 @@ class Engine:
         self.p: Any = pybullet
         if self.client < 0:
             raise RenderBackendError("pybullet.connect(DIRECT) failed")
-        self._plugin = -1
-        self._sizes: set[tuple[int, int]] = set()  # EGL prints its GL strings on each new size
-        self.backend: Literal["egl", "tiny"] = "tiny"
         if backend in ("auto", "egl"):
             why = self._load_egl()
             if why is None:
                 self.backend = "egl"
             elif backend == "egl":
-                self.close()
                 raise RenderBackendError(f"EGL renderer unavailable: {why}")
             else:
                 log.info("EGL renderer unavailable (%s); using TinyRenderer", why)
@@ -166,6 +206,21 @@ class Engine:
         far: float,
     ) -> CameraImage:
         """Render from ``eye`` looking at ``target`` (z up) with a vertical FOV."""
+        return self.on_gl(
+            self._render, width, height, eye, target, vfov_deg=vfov_deg, near=near, far=far
+        )
+
+    def _render(
+        self,
+        width: int,
+        height: int,
+        eye: tuple[float, float, float],
+        target: tuple[float, float, float],
+        *,
+        vfov_deg: float,
+        near: float,
+        far: float,
+    ) -> CameraImage:
         p = self.p
         target = off_axis(eye, target)
         view = np.asarray(p.computeViewMatrix(eye, target, (0.0, 0.0, 1.0))).reshape(4, 4).T
@@ -187,11 +242,17 @@ class Engine:
         body = np.where(mask < 0, -1, mask & ((1 << 24) - 1)).astype(np.int32)
         return CameraImage(np.ascontiguousarray(rgb), body, depth)
 
-    def close(self) -> None:
-        """Disconnect; idempotent."""
+    def _disconnect(self) -> None:
         if self.client < 0:
             return
         self._unload()
         with quiet_stdout(), contextlib.suppress(Exception):
             self.p.disconnect(physicsClientId=self.client)
         self.client = -1
+
+    def close(self) -> None:
+        """Disconnect on the GL thread and end it; idempotent."""
+        if self._gl_ident is not None or self.client >= 0:
+            with contextlib.suppress(RenderBackendError, RuntimeError):
+                self.on_gl(self._disconnect)
+        self._gl.shutdown(wait=True)

@@ -15,6 +15,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from rover_fw.perception.result import Perception
+from rover_fw.perception.slicer import tile_boxes
+from sim_hal.camera import SimCamera
+from sim_hal.clock import SimClock
+from sim_hal.oracle import Oracle
 from sim_hal.world.engine import CameraImage
 from sim_hal.world.world import World
 
@@ -85,8 +90,26 @@ def top_view(world: World, scale: int = 3) -> np.ndarray:
     return img
 
 
+def oracle_overlay(rgb: np.ndarray, perception: Perception, boxes: list) -> np.ndarray:
+    """The frame with the oracle's tile grid and its navigability / target scores."""
+    out = rgb.copy()
+    rows, cols = perception.rows, perception.cols
+    for i, (y0, y1, x0, x1) in enumerate(boxes):
+        r, c = divmod(i, cols)
+        colour = (40, 200, 40) if perception.navigability[r, c] > 0 else (220, 40, 40)
+        cv2.rectangle(out, (int(x0) + 1, int(y0) + 1), (int(x1) - 2, int(y1) - 2), colour, 1)
+        label = f"N{perception.navigability[r, c]:+.2f} T{perception.target[r, c]:+.2f}"
+        y = int(y1) - 6 if r == 0 else int(y0) + 14
+        cv2.putText(out, label, (int(x0) + 4, y), cv2.FONT_HERSHEY_SIMPLEX, 0.36, colour, 1)
+    strip = np.full((28, out.shape[1], 3), 255, dtype=np.uint8)
+    title = f"ORACLE perception (simulation only), {rows}x{cols} tiles"
+    cv2.putText(strip, title, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    return np.vstack([strip, out])
+
+
 def render_views(out: Path, width: int = 320, height: int = 240) -> list[Path]:
-    """Write sim_open_floor_bear.png, sim_wall_close.png, sim_clutter.png, sim_top_view.png."""
+    """Write sim_open_floor_bear.png, sim_wall_close.png, sim_clutter.png, sim_top_view.png
+    and sim_oracle_tiles.png (the oracle's scores on the open-floor and clutter views)."""
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
 
@@ -97,6 +120,14 @@ def render_views(out: Path, width: int = 320, height: int = 240) -> list[Path]:
 
     with World.from_map(BUNDLED) as world:
         backend = world.backend
+        camera = SimCamera(world, SimClock(), width=width * 2, height=height * 2)
+        oracle = Oracle(camera)
+
+        def oracle_view() -> np.ndarray:
+            frame = camera.capture()
+            boxes = tile_boxes(frame.height, frame.width, oracle.rows, oracle.cols, oracle.overlap)
+            return oracle_overlay(frame.rgb(), oracle.perceive(frame), boxes)
+
         start = world.places["start"]
         world.set_robot_pose(start.x, start.y, math.pi / 2)
         world.place_target((start.x, start.y + 3.0))
@@ -104,6 +135,7 @@ def render_views(out: Path, width: int = 320, height: int = 240) -> list[Path]:
             "sim_open_floor_bear.png",
             panel(world, world.render(width, height), f"open floor, bear 3 m ahead ({backend})"),
         )
+        open_scores = oracle_view()
         world.set_robot_pose(-5.0, -3.0, math.pi)
         while world.contact_count == 0 and world.time < 60.0:
             world.step(0.05, vx=0.5)  # drive west until the wall stops the robot
@@ -119,6 +151,7 @@ def render_views(out: Path, width: int = 320, height: int = 240) -> list[Path]:
             panel(world, world.render(width, height), f"clutter: boxes and shelves ({backend})"),
         )
         save("sim_top_view.png", top_view(world))
+        save("sim_oracle_tiles.png", np.hstack([open_scores, oracle_view()]))
     return written
 
 

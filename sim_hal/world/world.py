@@ -63,11 +63,13 @@ class World:
         self._lock = threading.RLock()
         self.engine = Engine(backend or sim.render_backend)
         try:
+            # Bodies with visual shapes are made on the GL thread (see Engine).
             self.scene = Scene(self.engine)
-            self.wall_boxes = len(self.scene.add_map(grid, blocked, sim.wall_height_m))
+            rects = self.engine.on_gl(self.scene.add_map, grid, blocked, sim.wall_height_m)
+            self.wall_boxes = len(rects)
             geometry = self.config.geometry
-            self.robot = RobotBody(
-                self.scene, geometry.robot_radius_m, sim.robot_height_m, sim.max_contacts
+            self.robot = self.engine.on_gl(
+                RobotBody, self.scene, geometry.robot_radius_m, sim.robot_height_m, sim.max_contacts
             )
         except BaseException:
             self.engine.close()
@@ -175,13 +177,13 @@ class World:
         place = self.resolve(where)
         with self._lock:
             if self.target is not None:
-                self.scene.remove(self.target.id)
+                self.engine.on_gl(self.scene.remove, self.target.id)
                 self.target = None
             facing = yaw if yaw is not None else place.yaw
             if facing is None:
                 facing = math.atan2(self.robot.y - place.y, self.robot.x - place.x)
             self._check_spot(place.x, place.y, 0.2, "target")
-            self.target = self.scene.add_target(place.x, place.y, facing)
+            self.target = self.engine.on_gl(self.scene.add_target, place.x, place.y, facing)
             return self.target
 
     def add_prop(
@@ -199,7 +201,7 @@ class World:
             lx, ly, _ = size or PROP_SIZES.get(kind, (0.0, 0.0, 0.0))
             if math.hypot(x - self.robot.x, y - self.robot.y) < self.robot.radius + min(lx, ly) / 2:
                 raise ValueError(f"{kind} at ({x:.2f}, {y:.2f}) would stand on the robot")
-            return self.scene.add_prop(kind, x, y, yaw, size=size, name=name)
+            return self.engine.on_gl(self.scene.add_prop, kind, x, y, yaw, size=size, name=name)
 
     def scatter_props(
         self,
@@ -235,7 +237,7 @@ class World:
                 if any(math.hypot(x - kx, y - ky) < r + kr + clear for kx, ky, kr in keep):
                     continue
                 yaw = float(self.rng.uniform(-math.pi, math.pi))
-                out.append(self.scene.add_prop(kind, x, y, yaw))
+                out.append(self.engine.on_gl(self.scene.add_prop, kind, x, y, yaw))
         return out
 
     # -- the robot -----------------------------------------------------------------------

@@ -266,3 +266,63 @@ def test_axis_aligned_views_of_grid_walls_render() -> None:
         for yaw in (math.pi / 2, -math.pi / 2, 0.0, math.pi):
             world.set_robot_pose(start.x, start.y, yaw)
             assert world.render(32, 24).rgb.shape == (24, 32, 3)
+
+
+THREADS = """
+import threading
+from sim_hal.world import World
+world = World.open_floor(backend="{backend}")
+world.set_robot_pose(-2.0, 0.0, 0.0)
+out = {{}}
+def other_thread():
+    world.place_target((0.0, 0.0))
+    world.add_prop("box", 0.0, 1.5)
+    image = world.render(72, 40)  # a size never rendered before, off the building thread
+    out["kinds"] = {{k: int(m.sum()) for k, m in world.kind_image(image.seg).items()}}
+t = threading.Thread(target=other_thread)
+t.start()
+t.join()
+world.close()
+print(out["kinds"]["target"], out["kinds"]["box"])
+"""
+
+
+@pytest.mark.parametrize("backend", ["egl", "tiny"])
+def test_bodies_and_renders_from_another_thread(backend: str) -> None:
+    # In a child process: an EGL context used off its thread segfaults or draws nothing.
+    import subprocess
+    import sys
+
+    code = THREADS.format(backend=backend)
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    if backend == "egl" and "EGL renderer unavailable" in run.stderr:
+        pytest.skip("no EGL here")
+    assert run.returncode == 0, run.stderr[-2000:]
+    target, box = (int(v) for v in run.stdout.split()[-2:])
+    assert target > 0 and box > 0
+
+
+@pytest.mark.slow
+def test_full_size_render_agrees_between_backends() -> None:
+    """640x480 on both renderers: the same bodies in the same pixels, and sane depth."""
+    from sim_hal.world import RenderBackendError
+
+    seg = {}
+    for backend in ("tiny", "egl"):
+        try:
+            world = World.from_map(BUNDLED, backend=backend)
+        except RenderBackendError as exc:
+            pytest.skip(str(exc))
+        with world:
+            start = world.places["start"]
+            world.place_target((start.x, start.y + 3.0))
+            image = world.render(640, 480)
+            assert image.rgb.shape == (480, 640, 3) and image.rgb.std() > 10
+            kinds = world.kind_image(image.seg)
+            assert kinds["floor"].mean() > 0.3 and kinds["wall"].mean() > 0.1
+            assert kinds["target"].sum() > 200
+            assert float(np.median(image.depth[kinds["target"]])) == pytest.approx(2.8, abs=0.3)
+            seg[backend] = np.select([kinds[k] for k in kinds], list(range(1, 6)), 0)
+    assert (seg["tiny"] == seg["egl"]).mean() > 0.97
