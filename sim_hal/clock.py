@@ -20,6 +20,7 @@ from hal.devicestring import DeviceSpec
 from hal.interfaces import Clock
 
 _WAIT_SLICE_S = 0.05
+_EPSILON_S = 1e-9  # ten steps of 0.1 s add up to 0.9999999999999999
 
 
 class SimClock(Clock):
@@ -89,7 +90,7 @@ class SimClock(Clock):
             last_progress = time.monotonic()
             self._waiting += 1
             try:
-                while self._t < deadline:
+                while self._t < deadline - _EPSILON_S:
                     if self._drivers == 0:
                         self._t = deadline
                         self._cond.notify_all()

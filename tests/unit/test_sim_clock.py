@@ -66,6 +66,7 @@ def test_driven_sleep_waits_for_the_driver() -> None:
         clock.advance(0.1)
     sleeper.join(5.0)
     assert woke and woke[0] == pytest.approx(1.0)
+    assert clock.stalls == 0  # woken by the tenth step, not by the stall timeout
     clock.detach()
 
 
