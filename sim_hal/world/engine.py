@@ -205,22 +205,11 @@ class Engine:
         near: float,
         far: float,
     ) -> CameraImage:
-        """Render from ``eye`` looking at ``target`` (z up) with a vertical FOV."""
-        return self.on_gl(
-            self._render, width, height, eye, target, vfov_deg=vfov_deg, near=near, far=far
-        )
-
-    def _render(
-        self,
-        width: int,
-        height: int,
-        eye: tuple[float, float, float],
-        target: tuple[float, float, float],
-        *,
-        vfov_deg: float,
-        near: float,
-        far: float,
-    ) -> CameraImage:
+        """Render from ``eye`` looking at ``target`` (z up), vertical FOV; on the GL thread."""
+        if threading.get_ident() != self._gl_ident:
+            return self.on_gl(
+                self.render, width, height, eye, target, vfov_deg=vfov_deg, near=near, far=far
+            )
         p = self.p
         target = off_axis(eye, target)
         view = np.asarray(p.computeViewMatrix(eye, target, (0.0, 0.0, 1.0))).reshape(4, 4).T
