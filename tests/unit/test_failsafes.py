@@ -253,3 +253,18 @@ def test_estop_latches_until_reset() -> None:
     assert finding is not None and finding.reason == "e-stop from teleop: key E"
     stop.reset(obs)
     assert stop.check(obs) is None
+
+
+def test_return_level_with_the_centre_halts_whatever_the_rounding() -> None:
+    """Found by hypothesis: backing along a wall 0.25 m to the side, the wall point is at
+    along = +-1e-17 depending on rounding of the direction; it must halt either way."""
+    from rover_fw.runtime.failsafes.base import BodyMotion
+    from rover_fw.runtime.failsafes.lidar import CorridorGeometry, corridor_hits
+
+    geometry = CorridorGeometry(radius=0.27, halt_distance=0.35, brake_decel=2.0)
+    point = np.array([[0.0, -0.25]])
+    for vy in (-5.551115123125783e-17, 0.0, 5.551115123125783e-17):
+        motion = BodyMotion(vx=-1.0, vy=vy, yaw_rate=0.0)
+        assert corridor_hits(point, motion, geometry, reach=0.1) is not None
+    behind = np.array([[0.01, -0.25]])  # 1 cm behind the centre while backing: moving away
+    assert corridor_hits(behind, BodyMotion(vx=-1.0, vy=0.0, yaw_rate=0.0), geometry, 0.1) is None

@@ -63,6 +63,10 @@ class CorridorHit:
     lateral: float  # its lateral offset
 
 
+#: returns this far behind the centre still count as level with it (1 mm)
+ALONG_TOLERANCE_M = 1e-3
+
+
 def corridor_hits(
     points: np.ndarray, motion: BodyMotion, geometry: CorridorGeometry, reach: float
 ) -> CorridorHit | None:
@@ -77,7 +81,9 @@ def corridor_hits(
         ux, uy = motion.vx / motion.speed, motion.vy / motion.speed
         along = points[:, 0] * ux + points[:, 1] * uy
         lateral = points[:, 1] * ux - points[:, 0] * uy
-        inside |= (along >= 0.0) & (along <= r + reach) & (np.abs(lateral) <= r)
+        # a return level with the centre (along ~ 0, e.g. a wall beside the rover) counts
+        # as ahead: rounding in the direction vector must not decide a halt either way
+        inside |= (along >= -ALONG_TOLERANCE_M) & (along <= r + reach) & (np.abs(lateral) <= r)
     if abs(motion.yaw_rate) > MOVING_YAW_RAD_S:
         dist = np.hypot(points[:, 0], points[:, 1])
         inside |= dist <= r
