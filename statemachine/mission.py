@@ -24,6 +24,7 @@ from hal.interfaces import Clock, DeviceHealth
 from hal.types import Attitude, MotionCommand, Pose
 from rover_fw.config.schema import RoverConfig
 from rover_fw.decision.ablation import fix_familiarity
+from rover_fw.decision.backup import BackUp, away_from
 from rover_fw.decision.heading import HeadingHold
 from rover_fw.decision.kinematics import Drive
 from rover_fw.decision.limiter import CommandLimiter
@@ -72,6 +73,8 @@ class Mission:
         top = self.limiter.capped_rim_speed
         self.mixer = MotionMixer(config.mixer, config.geometry, config.mixer.speed_fraction * top)
         self.trap = TrapDetector(config.trap)
+        self.backup = BackUp(config.trap)
+        self._omni = config.geometry.drive == "omni_x"
         tl = config.target_lock
         self.scan = LookAroundScan(
             config.look_around, hfov, config.mixer.row_decay, tl.detect_threshold
@@ -98,6 +101,8 @@ class Mission:
         self._navigate_since = 0.0
         self._trapped_at = 0.0
         self._trap_heading: float | None = None
+        self._blocked: tuple[float, tuple[float, float]] | None = None  # (when, way out)
+        self._backup_way: tuple[float, float] | None = None  # planned for this trap
         self._perception_at: float | None = None
         self._last_mix = MotionCommand()
         self._manual_command: MotionCommand | None = None
@@ -248,6 +253,7 @@ class Mission:
         if self._over_limits(now):
             return MotionCommand()
         if state in MOVING and self._supervisor_halt:
+            self._note_blocked(now, state)
             self._machine.fire("halt", now, "supervisor halt asserted", source=SUPERVISOR)
             return MotionCommand()
         if state == HALTED:
@@ -354,11 +360,29 @@ class Mission:
             return MotionCommand()
         return step.command if self._fresh(now) else MotionCommand()
 
+    def _note_blocked(self, now: float, state: str) -> None:
+        """Remember which way leads back out when the supervisor halts a drive."""
+        if state not in (NAVIGATE, TARGET_LOCK):
+            return
+        way = away_from(self.last_command.vx, self.last_command.vy, self._omni)
+        if way is not None:
+            self._blocked = (now, way)
+
     def _trapped_step(self, now: float) -> MotionCommand:
-        if now - self._trapped_at >= self.config.trap.settle_s:
-            heading = self._trap_heading
-            where = "unknown" if heading is None else f"{math.degrees(heading):.0f} deg"
-            self._machine.fire("recover", now, f"recovering from trap at {where}", trap=heading)
+        if now - self._trapped_at < self.config.trap.settle_s:
+            return MotionCommand()
+        if self._backup_way is not None:  # settled: start the planned back-up
+            self.backup.begin(now, self._distance or 0.0, self._backup_way)
+            self._backup_way = None
+        note = ""
+        if self.backup.active:
+            step = self.backup.update(now, self._distance or 0.0)
+            if not step.done:
+                return step.command
+            note = f"; {step.reason}"
+        heading = self._trap_heading
+        where = "unknown" if heading is None else f"{math.degrees(heading):.0f} deg"
+        self._machine.fire("recover", now, f"recovering from trap at {where}{note}", trap=heading)
         return MotionCommand()
 
     # ------------------------------------------------------------------ guards and callbacks
@@ -394,6 +418,8 @@ class Mission:
         self.look_arounds.clear()
         self._operator_halt = self._halt_had_operator = False
         self._halted_from = self._trap_heading = None
+        self._blocked = self._backup_way = None
+        self.backup.cancel()
 
     def _begin_look_around(self, ev: EventData) -> None:
         self.scan.begin(self._at(ev), self._heading, ev.kwargs.get("trap"))
@@ -413,9 +439,14 @@ class Mission:
         self.trap.reset(now, self._distance or 0.0)
 
     def _begin_trapped(self, ev: EventData) -> None:
-        self._trapped_at = self._at(ev)
+        now = self._at(ev)
+        self._trapped_at = now
         self._trap_heading = self._heading
         self._halted_from = None
+        self.backup.cancel()
+        blocked, self._blocked = self._blocked, None
+        recent = blocked is not None and now - blocked[0] <= self.config.trap.window_s
+        self._backup_way = blocked[1] if recent and self.backup.enabled else None  # type: ignore[index]
 
     def _finish_mission(self, ev: EventData) -> None:
         self.outcome = f"{ev.transition.dest}: {ev.kwargs.get('reason', '')}"

@@ -30,7 +30,10 @@ COMMANDS: dict[str, str] = {
     LOOK_AROUND: "turn in place CCW at look_around.yaw_rate_rad_s until the FC heading turned 360",
     NAVIGATE: "turn to the chosen heading, then the motion mixer's (vx, vy, yaw rate)",
     TARGET_LOCK: "yaw toward the target's column, approach at approach_speed_fraction",
-    TRAPPED: "zero velocity for trap.settle_s, then the recovery look-around",
+    TRAPPED: (
+        "zero velocity for trap.settle_s, a back-up of trap.backup_distance_m when supervisor "
+        "halts caused the trap, then the recovery look-around"
+    ),
     HALTED: "zero velocity until the halt clears, then back to the state it interrupted",
     MANUAL: "the operator's newest command (zero once older than supervisor.command_timeout_s)",
     DONE: "zero velocity; the target was reached",

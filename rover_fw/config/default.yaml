@@ -119,6 +119,7 @@ supervisor:
   resume_clear_s: 0.5                   # a halt cause must be clear this long before motion resumes
   brake_decel_m_s2: 2.0                 # deceleration assumed for the braking distance added to the corridor
   lidar_min_valid_fraction: 0.05        # fewer valid returns than this fraction of beams -> blind -> hold
+  spin_tolerance_m: 0.02                # a turn in place halts only for a return inside robot_radius_m less this
 
 recorder:
   # One MCAP file per mission (Foxglove-readable JSON channels; docs/safety.md)
@@ -148,7 +149,11 @@ trap:
   window_s: 5.0                         # trapped when travelled less than min_distance_m within this window
   min_distance_m: 0.2
   halt_timeout_s: 2.0                   # or when the supervisor's proximity halt is asserted this long
-  settle_s: 0.5                         # standstill in the trapped state before the recovery look-around
+  max_halts: 3                          # or when the supervisor halted this many times within window_s (0 = off)
+  settle_s: 0.5                         # standstill in the trapped state before backing up / the look-around
+  backup_distance_m: 0.3                # after a trap with supervisor halts, back away this far first (0 = off)
+  backup_speed_m_s: 0.25                # speed of that back-up, opposite the last blocked translation
+  backup_timeout_s: 4.0                 # the back-up ends after this long even if short of its distance
 
 look_around:
   yaw_rate_rad_s: 0.8                   # turn rate of the 360 deg scan (CCW)
@@ -169,7 +174,7 @@ target_lock:
   lost_timeout_s: 3.0                   # target lost this long -> back to navigate
   success_threshold: 0.3                # success: a near-row target score at least this ...
   success_frames: 5                     # ... in this many consecutive frames ...
-  success_range_m: null                 # ... and, when set and a forward range is known, range at most this
+  success_range_m: 1.0                  # ... and the LiDAR range straight ahead at most this (null: vision alone)
   approach_speed_fraction: 0.3          # approach speed as a fraction of throttle_cap x max rim speed
   yaw_gain: 2.0                         # yaw rate (rad/s) per radian of target bearing
   search_yaw_rate_rad_s: 0.4            # turn toward the last bearing while the target is out of view

@@ -185,6 +185,7 @@ class Supervisor(Section):
     resume_clear_s: NonNegative = 0.5
     brake_decel_m_s2: Positive = 2.0
     lidar_min_valid_fraction: Annotated[float, Field(ge=0, le=1)] = 0.05
+    spin_tolerance_m: Annotated[float, Field(ge=0, le=0.5)] = 0.02
 
 
 class Recorder(Section):
@@ -222,7 +223,11 @@ class Trap(Section):
     window_s: Positive = 5.0
     min_distance_m: Positive = 0.2
     halt_timeout_s: Positive = 2.0
+    max_halts: Annotated[int, Field(ge=0, le=1000)] = 3
     settle_s: NonNegative = 0.5
+    backup_distance_m: Annotated[float, Field(ge=0, le=5)] = 0.3
+    backup_speed_m_s: Annotated[float, Field(gt=0, le=2)] = 0.25
+    backup_timeout_s: Positive = 4.0
 
 
 class LookAround(Section):
@@ -252,7 +257,7 @@ class TargetLock(Section):
     lost_timeout_s: Positive = 3.0
     success_threshold: Score = 0.3
     success_frames: Annotated[int, Field(ge=1, le=1000)] = 5
-    success_range_m: Positive | None = None
+    success_range_m: Positive | None = 1.0
     approach_speed_fraction: Fraction = 0.3
     yaw_gain: Positive = 2.0
     search_yaw_rate_rad_s: NonNegative = 0.4

@@ -11,8 +11,11 @@ Threads and who owns what:
 - supervisor: the only path to the ESC bus, on its own thread (``runtime.supervisor``).
 
 A command is submitted only while the perception it rests on is fresh (captured within
-``supervisor.command_timeout_s``) or the operator drives by hand, so a frozen camera
-or a stalled pipeline starves the supervisor's watchdog, which holds the wheels.
+``mixer.stale_perception_s``, the same age at which navigate and target lock stop) or
+the operator drives by hand, so a frozen camera or a stalled pipeline starves the
+supervisor's watchdog, which holds the wheels. The bound is the capture age, not the
+watchdog's ``command_timeout_s``: the decision delay alone (0.35-0.6 s here) would use
+up that, and every slow frame would hold the rover.
 """
 
 from __future__ import annotations
@@ -191,7 +194,7 @@ class Firmware:
             self.recorder.perception(perception)
         with self._lock:
             self._last_perception = perception
-            self._fresh_until = perception.stamp + self.config.supervisor.command_timeout_s
+            self._fresh_until = perception.stamp + self.config.mixer.stale_perception_s
             return self._step(perception)
 
     def _control_loop(self) -> None:
@@ -213,7 +216,7 @@ class Firmware:
             self._pose,
             self._attitude,
             halted=self.supervisor.halted,
-            forward_range=self.supervisor.status().nearest_obstacle_m,
+            forward_range=self.supervisor.status().forward_range_m,
         )
         if self.mission.state == "manual" or now <= self._fresh_until:
             self.supervisor.submit(command)

@@ -72,6 +72,7 @@ class SupervisorStatus:
     nearest_obstacle_m: float | None
     last_output: WheelCommand
     counters: dict[str, int]
+    forward_range_m: float | None = None  # closest return in the footprint's band straight ahead
 
 
 @dataclass(frozen=True)
@@ -118,6 +119,8 @@ class Supervisor:
         self.cap = config.limits.throttle_cap
         self.drive = Drive(config.geometry)
         self.health = DeviceHealth()
+        # the footprint's width: what lies in it straight ahead is the forward range
+        self._band = config.geometry.robot_radius_m + sup.corridor_margin_m
 
         self._estop = EStop()
         checks: list[Failsafe] = [self._estop]
@@ -126,6 +129,7 @@ class Supervisor:
                 radius=config.geometry.robot_radius_m + sup.corridor_margin_m,
                 halt_distance=sup.halt_distance_m,
                 brake_decel=sup.brake_decel_m_s2,
+                spin_radius=max(config.geometry.robot_radius_m - sup.spin_tolerance_m, 0.0),
             )
             checks += [LidarHealth(sup.lidar_timeout_s), LidarProximity(geometry)]
         checks.append(CommandWatchdog(sup.command_timeout_s))
@@ -416,7 +420,9 @@ class Supervisor:
     def status(self) -> SupervisorStatus:
         with self._lock:
             obs = self._last_obs
-            nearest = obs.scan.nearest if obs is not None and obs.scan is not None else None
+            view = obs.scan if obs is not None else None
+            nearest = view.nearest if view is not None else None
+            ahead = view.range_ahead(self._band) if view is not None else None
             trips = self._book.active()
             return SupervisorStatus(
                 time=self._clock.now(),
@@ -429,6 +435,7 @@ class Supervisor:
                 nearest_obstacle_m=nearest,
                 last_output=self._last_output,
                 counters=self.health.snapshot(),
+                forward_range_m=ahead,
             )
 
     # -- running on its own thread -----------------------------------------------

@@ -268,3 +268,40 @@ def test_return_level_with_the_centre_halts_whatever_the_rounding() -> None:
         assert corridor_hits(point, motion, geometry, reach=0.1) is not None
     behind = np.array([[0.01, -0.25]])  # 1 cm behind the centre while backing: moving away
     assert corridor_hits(behind, BodyMotion(vx=-1.0, vy=0.0, yaw_rate=0.0), geometry, 0.1) is None
+
+
+# -- rotation sweeps only the body; what is straight ahead --------------------------------
+SPINNING = CorridorGeometry(radius=0.27, halt_distance=0.35, brake_decel=2.0, spin_radius=0.2)
+
+
+def test_turning_beside_a_wall_inside_the_margin_is_allowed() -> None:
+    # a wall 0.25 m from the centre: inside robot radius + margin, outside the body
+    check = LidarProximity(SPINNING)
+    beside = _points((0.0, 0.25), (0.1, 0.24), (-0.1, 0.24))
+    assert check.check(_obs(beside, BodyMotion(yaw_rate=0.8))) is None
+    # the same wall still guards motion toward it
+    assert check.check(_obs(beside, BodyMotion(vy=0.2))) is not None
+
+
+def test_turning_halts_for_a_return_inside_the_body() -> None:
+    check = LidarProximity(SPINNING)
+    finding = check.check(_obs(_points((0.15, 0.1)), BodyMotion(yaw_rate=-0.8)))
+    assert finding is not None and "while rotating" in finding.reason
+
+
+def test_turn_radius_defaults_to_the_corridor_radius() -> None:
+    assert GEOMETRY.turn_radius == GEOMETRY.radius
+    assert SPINNING.turn_radius == 0.2
+
+
+def test_range_ahead_is_the_closest_return_in_the_band_straight_ahead() -> None:
+    view = _viewer().view(_points((1.2, 0.1), (0.8, 0.5), (-0.3, 0.0), (2.0, -0.2)))
+    assert view.range_ahead(0.27) == pytest.approx(1.2)  # (0.8, 0.5) is beside, not ahead
+    assert view.range_ahead(0.6) == pytest.approx(0.8)
+    empty = _viewer().view(_points())
+    # the room's wall 5 m away: its beam 3 deg off the axis still lies in the 0.27 m band
+    assert empty.range_ahead(0.27) == pytest.approx(5.0 * math.cos(math.radians(3.0)))
+    behind_only = ScanViewer(DeviceHealth(), 0.0, 0.05, 12.0, 0.0).view(
+        LaserScan(np.array([math.pi, 0.0]), np.array([1.0, math.nan]), stamp=10.0)
+    )
+    assert behind_only.range_ahead(0.27) is None

@@ -385,6 +385,26 @@ def test_status_and_output_carry_what_the_other_parts_need() -> None:
     assert status.last_output is out
 
 
+def test_turning_beside_a_wall_is_not_halted_but_moving_into_it_is() -> None:
+    # 0.25 m from the centre: inside radius + margin (0.27 m), outside the body (0.22 m)
+    rig = Rig()
+    rig.lidar.obstacles = [(0.0, 0.25), (0.08, 0.24), (-0.08, 0.24)]
+    turn = MotionCommand(yaw_rate=0.8)
+    out = rig.run(RESUME + 0.1, turn)
+    assert not rig.sup.halted and not out.is_zero()
+    assert rig.step(MotionCommand(vy=0.2)).is_zero()  # toward the wall: halted
+    assert "lidar_proximity" in rig.sup.reasons[0]
+
+
+def test_status_gives_the_range_straight_ahead_for_the_success_rule() -> None:
+    rig = Rig()
+    rig.lidar.obstacles = [(0.9, 0.05), (0.4, 0.6)]  # ahead, and nearer but off to the side
+    rig.step()
+    status = rig.sup.status()
+    assert status.forward_range_m == pytest.approx(0.9)
+    assert status.nearest_obstacle_m == pytest.approx(math.hypot(0.4, 0.6))
+
+
 def test_start_up_holds_until_every_input_is_present() -> None:
     clock = FakeClock()
     esc = FakeEsc(clock)
@@ -457,7 +477,8 @@ def _must_halt(motion: tuple[float, float, float], obstacles: list[tuple[float, 
             lateral = abs(y * vx - x * vy) / speed
             if 0 <= along <= r + CONFIG.supervisor.halt_distance_m and lateral <= r * 0.999:
                 return True
-        if abs(wz) > 0.01 and d <= r * 0.999:
+        spin = CONFIG.geometry.robot_radius_m - CONFIG.supervisor.spin_tolerance_m
+        if abs(wz) > 0.01 and d <= spin * 0.999:  # a turn sweeps only the body itself
             return True
     return False
 

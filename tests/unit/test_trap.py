@@ -90,3 +90,43 @@ def test_reason_names_the_numbers() -> None:
     verdict = det.update(5.0, 0.05, False)
     assert verdict is not None
     assert "0.050 m" in verdict.reason and "5.0 s" in verdict.reason
+
+
+def bumps(
+    det: TrapDetector, starts: list[float], held: float = 0.5, dt: float = 0.02, t0: float = 0.0
+) -> list[tuple[float, str, str]]:
+    """Short halts beginning at ``starts`` (each ``held`` s, driving between); the verdicts."""
+    out = []
+    t = t0
+    end = starts[-1] + held + 0.2
+    while t <= end:
+        halted = any(s <= t < s + held for s in starts)
+        verdict = det.update(round(t, 6), 0.1 * t, halted)
+        if verdict is not None:
+            out.append((round(t, 2), verdict.rule, verdict.reason))
+        t += dt
+    return out
+
+
+def test_repeated_short_halts_are_a_trap() -> None:
+    # the mission commands zero while halted, so each halt clears after resume_clear_s
+    det = TrapDetector(Trap(max_halts=3, window_s=5.0, halt_timeout_s=2.0))
+    verdicts = bumps(det, [1.0, 1.6, 2.2])
+    assert verdicts[0][:2] == (2.2, "halts")
+    assert "3 times" in verdicts[0][2]
+
+
+def test_halts_spread_wider_than_the_window_are_no_trap() -> None:
+    det = TrapDetector(Trap(max_halts=3, window_s=5.0, min_distance_m=0.2))
+    assert bumps(det, [1.0, 4.0, 7.0]) == []  # at most two within any 5 s, and it moves
+
+
+def test_halt_count_rule_can_be_switched_off_and_resets() -> None:
+    off = TrapDetector(Trap(max_halts=0))
+    assert bumps(off, [1.0, 1.6, 2.2, 2.8]) == []
+    det = TrapDetector(Trap(max_halts=3))
+    assert bumps(det, [1.0, 1.6]) == []
+    det.reset(2.3, 0.23)  # a new behaviour started: earlier halts do not count
+    assert bumps(det, [2.5], t0=2.3) == []
+    again = TrapDetector(Trap(max_halts=3))  # the same halts without the reset
+    assert bumps(again, [1.0, 1.6, 2.5])[0][1] == "halts"

@@ -69,6 +69,16 @@ class ScanView:
             return None
         return float(np.min(np.hypot(self.points[:, 0], self.points[:, 1])))
 
+    def range_ahead(self, half_width: float) -> float | None:
+        """Distance from the centre to the closest return straight ahead (x > 0) within
+        ``half_width`` of the centre line: what the camera is facing, for the target
+        success rule. ``None`` when that band holds no return."""
+        x, y = self.points[:, 0], self.points[:, 1]
+        band = (x > 0.0) & (np.abs(y) <= half_width)
+        if not band.any():
+            return None
+        return float(np.min(x[band]))
+
 
 @dataclass(frozen=True)
 class Observation:

@@ -15,7 +15,10 @@ return in it halts when its distance along ``u`` is at most ``R + reach``, where
 asked for, plus the travel before this halt acts (one control period and the scan's
 age) and the braking distance. Returns behind the centre do not block moving away,
 so the rover can always back out. Rotation in place sweeps only the disc itself, so
-it halts only for a return inside ``R``. The corridor is a straight band even when
+it halts only for a return inside the *physical* disc (``robot_radius`` less a small
+range tolerance, ``spin_radius``): the corridor margin guards motion toward an
+obstacle, and a turn moves toward none, so a rover beside a wall can still turn away
+from it. The corridor is a straight band even when
 the command also turns: it is re-evaluated every control period, which bounds the
 error to one period of curvature.
 """
@@ -50,6 +53,12 @@ class CorridorGeometry:
     radius: float  # robot_radius_m + corridor_margin_m
     halt_distance: float
     brake_decel: float
+    spin_radius: float | None = None  # a turn halts for returns inside this; None: ``radius``
+
+    @property
+    def turn_radius(self) -> float:
+        """Radius of the disc a rotation in place sweeps (the body, without the margin)."""
+        return self.radius if self.spin_radius is None else self.spin_radius
 
     def reach(self, speed: float, latency: float) -> float:
         """Clearance ahead of the footprint edge that must be free at ``speed``."""
@@ -86,7 +95,7 @@ def corridor_hits(
         inside |= (along >= -ALONG_TOLERANCE_M) & (along <= r + reach) & (np.abs(lateral) <= r)
     if abs(motion.yaw_rate) > MOVING_YAW_RAD_S:
         dist = np.hypot(points[:, 0], points[:, 1])
-        inside |= dist <= r
+        inside |= dist <= geometry.turn_radius
         if motion.speed <= MOVING_SPEED_M_S:
             along, lateral = dist, np.zeros_like(dist)
     if not inside.any():

@@ -1,0 +1,161 @@
+"""Back-up recovery: the behaviour on its own, and the mission backing out of a trap."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hal.types import Attitude, MotionCommand, Pose
+from rover_fw.config.schema import RoverConfig, Trap
+from rover_fw.decision.angles import wrap
+from rover_fw.decision.backup import BackUp, away_from
+from rover_fw.perception.result import Perception
+from statemachine.mission import Mission
+from statemachine.spec import HALTED, LOOK_AROUND, NAVIGATE, TRAPPED
+
+
+def test_away_from_reverses_the_blocked_translation() -> None:
+    assert away_from(0.6, 0.0, omni=True) == pytest.approx((-1.0, 0.0))
+    assert away_from(0.3, 0.4, omni=True) == pytest.approx((-0.6, -0.8))
+    assert away_from(0.3, 0.4, omni=False) == (-1.0, 0.0)  # a differential base cannot slide
+    assert away_from(-0.2, 0.0, omni=False) == (1.0, 0.0)
+    assert away_from(0.0, 0.0, omni=True) is None  # a pure turn has nothing to undo
+    assert away_from(0.0, 0.5, omni=False) is None
+
+
+def test_backs_up_the_set_distance_at_the_set_speed() -> None:
+    b = BackUp(Trap(backup_distance_m=0.3, backup_speed_m_s=0.2, backup_timeout_s=5.0))
+    b.begin(10.0, 2.0, (-1.0, 0.0))
+    step = b.update(10.1, 2.0)
+    assert not step.done and step.command.vx == pytest.approx(-0.2) and step.command.vy == 0.0
+    assert b.update(11.0, 2.29).done is False
+    done = b.update(11.5, 2.31)
+    assert done.done and done.command.is_zero() and "backed up 0.31 m" in done.reason
+    assert not b.active
+
+
+def test_a_blocked_back_up_ends_at_its_timeout() -> None:
+    b = BackUp(Trap(backup_distance_m=0.3, backup_timeout_s=2.0))
+    b.begin(0.0, 5.0, (0.0, 1.0))
+    assert b.update(1.9, 5.05).command.vy > 0
+    step = b.update(2.0, 5.05)
+    assert step.done and "timed out" in step.reason and "0.05 m" in step.reason
+
+
+def test_zero_distance_switches_it_off() -> None:
+    assert not BackUp(Trap(backup_distance_m=0.0)).enabled
+    assert BackUp(Trap()).enabled
+
+
+# ---------------------------------------------------------------- in the mission
+def open_floor(stamp: float) -> Perception:
+    return Perception(
+        navigability=np.full((2, 3), 0.8),
+        target=np.full((2, 3), -0.5),
+        familiarity=np.zeros((2, 3)),
+        std=np.full((2, 3), 50.0),
+        stamp=stamp,
+    )
+
+
+class Rover:
+    """A mission on a kinematic stand-in that integrates its commands (0.1 s ticks)."""
+
+    def __init__(self, config: RoverConfig | None = None) -> None:
+        self.mission = Mission(config or RoverConfig())
+        self.t = self.yaw = self.distance = 0.0
+        self.commands: list[MotionCommand] = []
+
+    def tick(self, halted: bool = False, move: bool = True) -> MotionCommand:
+        cmd = self.mission.last_command
+        self.t = round(self.t + 0.1, 9)
+        if move and not halted:
+            self.yaw = wrap(self.yaw + cmd.yaw_rate * 0.1)
+            self.distance += math.hypot(cmd.vx, cmd.vy) * 0.1
+        pose = Pose(yaw=self.yaw, distance=self.distance, stamp=self.t)
+        att = Attitude(0.0, 0.0, self.yaw, cmd.yaw_rate, self.t)
+        out = self.mission.step(open_floor(self.t), pose, att, halted, now=self.t)
+        self.commands.append(out)
+        return out
+
+    def until(self, state: str, limit: int = 400, **kwargs: bool) -> None:
+        for _ in range(limit):
+            if self.mission.state == state:
+                return
+            self.tick(**kwargs)
+        raise AssertionError(f"never reached {state}: {self.mission.history}")
+
+    def navigating_forward(self) -> None:
+        assert self.mission.start(now=self.t)
+        self.until(NAVIGATE)
+        for _ in range(20):  # turn to C0, then drive
+            self.tick()
+        assert self.mission.last_command.vx > 0.3
+
+    def bump(self, times: int) -> None:
+        """Halted ``times`` times: 0.6 s each, driving 0.3 s between (resume, then two ticks)."""
+        for _ in range(times):
+            for _ in range(6):
+                self.tick(halted=True)
+                if self.mission.state == TRAPPED:
+                    return
+            for _ in range(3):
+                self.tick()
+
+
+def test_bumping_into_an_obstacle_backs_away_then_looks_around() -> None:
+    rover = Rover()
+    rover.navigating_forward()
+    blocked = rover.mission.last_command
+    rover.bump(3)
+    trap = rover.mission.last_transition
+    assert trap is not None and (trap.dest, trap.trigger) == (TRAPPED, "trap")
+    assert "halted 3 times" in trap.reason
+    settle = RoverConfig().trap.settle_s
+    first = [rover.tick() for _ in range(round(settle / 0.1) - 1)]
+    assert all(c.is_zero() for c in first)  # stands still first
+    backing = rover.tick()
+    speed = RoverConfig().trap.backup_speed_m_s
+    assert math.hypot(backing.vx, backing.vy) == pytest.approx(speed)
+    # straight back against the blocked motion, no turn
+    assert backing.vx * blocked.vx + backing.vy * blocked.vy < 0 and backing.yaw_rate == 0.0
+    start = rover.distance
+    rover.until(LOOK_AROUND, limit=60)
+    recover = rover.mission.last_transition
+    assert recover is not None and recover.trigger == "recover" and "backed up" in recover.reason
+    assert rover.distance - start == pytest.approx(RoverConfig().trap.backup_distance_m, abs=0.03)
+
+
+def test_a_halt_during_the_back_up_pauses_it_and_the_timeout_still_ends_it() -> None:
+    rover = Rover()
+    rover.navigating_forward()
+    rover.bump(3)
+    for _ in range(round(RoverConfig().trap.settle_s / 0.1) + 1):
+        rover.tick()
+    assert rover.mission.backup.active and rover.tick().vx < 0
+    # something behind it as well: the supervisor halts the back-up, longer than its timeout
+    for _ in range(round(RoverConfig().trap.backup_timeout_s / 0.1) + 5):
+        rover.tick(halted=True)
+    assert rover.mission.state == HALTED and rover.mission.halted_from == TRAPPED
+    rover.until(LOOK_AROUND, limit=10)
+    assert "timed out" in (rover.mission.last_transition.reason or "")  # type: ignore[union-attr]
+
+
+def test_a_trap_without_halts_does_not_back_up() -> None:
+    rover = Rover()
+    rover.navigating_forward()
+    rover.until(TRAPPED, move=False)  # the wheels spin in place: the distance rule
+    assert "travelled" in rover.mission.last_transition.reason  # type: ignore[union-attr]
+    rover.until(LOOK_AROUND, limit=10)
+    assert all(c.vx == 0.0 and c.vy == 0.0 for c in rover.commands[-5:])
+    assert "backed up" not in rover.mission.last_transition.reason  # type: ignore[union-attr]
+
+
+def test_back_up_off_recovers_as_before() -> None:
+    rover = Rover(RoverConfig(trap=Trap(backup_distance_m=0.0)))
+    rover.navigating_forward()
+    rover.bump(3)
+    rover.until(LOOK_AROUND, limit=20)
+    assert all(c.vx == 0.0 and c.vy == 0.0 for c in rover.commands[-5:])
