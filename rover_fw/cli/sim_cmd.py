@@ -95,10 +95,15 @@ def _sim(args: argparse.Namespace) -> int:
     if config is None:
         return 2
     from rover_fw.runtime.devices import DeviceSet
-    from rover_fw.runtime.launch import PerceptionUnavailableError, run_mission
+    from rover_fw.runtime.launch import PerceptionUnavailableError, run_mission, try_clip
     from sim_hal.rig import OraclePerception, SimRig
     from sim_hal.world.occupancy import MapError
 
+    try:
+        choice = try_clip(config, args.target)  # before the renderer starts (see try_clip)
+    except PerceptionUnavailableError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     try:
         rig = SimRig(config, args.map, start=args.start, target_at=args.target_at)
     except (MapError, KeyError, ValueError, OSError) as exc:
@@ -128,6 +133,7 @@ def _sim(args: argparse.Namespace) -> int:
                 target=args.target,
                 out_dir=folder,
                 timeout_s=args.timeout or config.limits.time_limit_s,
+                perception=choice,
                 oracle=lambda d: OraclePerception(d.camera, fw_config),
                 truth=rig.truth,
                 layer=rig.map_layer(),

@@ -53,29 +53,44 @@ def build_clip(config: RoverConfig, target: str) -> PerceptionSource:
             raise EncoderError(f"{first}; and with torch: {second}") from None
 
 
-def choose_perception(
-    config: RoverConfig,
-    target: str,
-    devices: DeviceSet,
-    oracle: OracleFactory | None,
-) -> tuple[PerceptionSource, str]:
-    """The perception source and its label: ``pipeline.perception`` clip, oracle or auto.
+@dataclass
+class PerceptionChoice:
+    """The outcome of trying CLIP: a source, or why there is none (then the oracle may do)."""
 
-    ``auto`` takes CLIP where weights exist and otherwise the oracle, which only a
-    simulation offers; the fallback is logged and the label says ``oracle``.
+    source: PerceptionSource | None
+    reason: str | None = None
+
+
+def try_clip(config: RoverConfig, target: str) -> PerceptionChoice:
+    """CLIP if ``pipeline.perception`` allows it and weights exist; never raises for those.
+
+    Call it before any simulator renders: loading torch (triton) while the EGL
+    renderer draws on another thread crashes the process (seen here, Mesa llvmpipe).
     """
-    mode = config.pipeline.perception
-    if mode in ("clip", "auto"):
-        try:
-            return build_clip(config, target), "clip"
-        except EncoderError as exc:
-            if mode == "clip" or oracle is None:
-                raise PerceptionUnavailableError(f"CLIP perception unavailable: {exc}") from None
-            log.warning("perception auto: CLIP unavailable (%s); using the ORACLE (sim only)", exc)
+    if config.pipeline.perception == "oracle":
+        return PerceptionChoice(None, "pipeline.perception is oracle")
+    try:
+        return PerceptionChoice(build_clip(config, target))
+    except EncoderError as exc:
+        if config.pipeline.perception == "clip":
+            raise PerceptionUnavailableError(f"CLIP perception unavailable: {exc}") from None
+        return PerceptionChoice(None, str(exc))
+
+
+def choose_perception(
+    choice: PerceptionChoice, devices: DeviceSet, oracle: OracleFactory | None
+) -> tuple[PerceptionSource, str]:
+    """The source and its label: CLIP when :func:`try_clip` found it, else the oracle.
+
+    The oracle exists only in simulation; the fallback is logged and labelled.
+    """
+    if choice.source is not None:
+        return choice.source, "clip"
     if oracle is None:
         raise PerceptionUnavailableError(
-            "pipeline.perception oracle exists only in simulation (rover-fw sim)"
+            f"no perception: {choice.reason} (the oracle exists only in rover-fw sim)"
         )
+    log.warning("perception: CLIP not used (%s); using the ORACLE (simulation only)", choice.reason)
     return oracle(devices), "oracle"
 
 
@@ -133,6 +148,7 @@ def run_mission(
     target: str,
     out_dir: Path,
     timeout_s: float,
+    perception: PerceptionChoice | None = None,
     oracle: OracleFactory | None = None,
     truth: Callable[[], tuple[float, float, float]] | None = None,
     layer: MapLayer | None = None,
@@ -144,7 +160,8 @@ def run_mission(
     ``annotate`` adds what only the caller knows (the simulation's ground truth) to
     the summary before the report is written.
     """
-    perception, label = choose_perception(config, target, devices, oracle)
+    choice = perception if perception is not None else try_clip(config, target)
+    source, label = choose_perception(choice, devices, oracle)
     out_dir.mkdir(parents=True, exist_ok=True)
     recorder = (
         Recorder.for_mission(
@@ -160,7 +177,7 @@ def run_mission(
     fw = Firmware(
         config,
         devices,
-        perception,
+        source,
         target=target,
         perception_label=label,
         recorder=recorder,
