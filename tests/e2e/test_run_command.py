@@ -30,22 +30,13 @@ def _video(path: Path, frames: int = 40) -> Path:
     return path
 
 
-def test_run_command_drives_real_drivers_with_clip(bundled_map: Path, tmp_path: Path) -> None:
-    pytest.importorskip("open_clip")
+def test_run_command_drives_real_drivers_with_clip(
+    bundled_map: Path, tiny_clip_onnx: Path, tmp_path: Path
+) -> None:
     from rover_fw.config.schema import RoverConfig
-    from rover_fw.perception.encoders.export import export_model
-    from rover_fw.perception.encoders.random_weights import (
-        TINY_MODEL,
-        make_random_checkpoint,
-        write_model_config,
-    )
+    from rover_fw.perception.encoders.random_weights import TINY_MODEL
     from sim_hal.rig import SimRig
 
-    model_config = write_model_config(tmp_path)
-    weights = make_random_checkpoint(TINY_MODEL, tmp_path / "w.pt", model_config, seed=2)
-    export_model(
-        TINY_MODEL, tmp_path / "onnx", weights=str(weights), model_config_file=str(model_config)
-    )
     rig = SimRig(RoverConfig(), bundled_map, target_at=None)
     try:
         rig.start()
@@ -59,7 +50,7 @@ def test_run_command_drives_real_drivers_with_clip(bundled_map: Path, tmp_path: 
             f"  camera: 'opencv:{video}'\n"
             f"  lidar: '{sim_devices.lidar}'\n"
             "  clock: system\n"
-            f"pipeline: {{encoder: onnx, model: {TINY_MODEL}, weights: '{tmp_path / 'onnx'}',"
+            f"pipeline: {{encoder: onnx, model: {TINY_MODEL}, weights: '{tiny_clip_onnx}',"
             " device: cpu}\n"
             f"prompts: {{cache_dir: '{tmp_path / 'cache'}'}}\n"
             "gcs: {endpoint: null}\n"

@@ -16,28 +16,16 @@ from rover_fw.perception.result import Perception
 
 pytest.importorskip("open_clip")
 
-from rover_fw.perception.encoders.export import export_model
 from rover_fw.perception.encoders.random_weights import (
     TINY_MODEL,
-    make_random_checkpoint,
-    write_model_config,
 )
 
 
-@pytest.fixture(scope="module")
-def onnx_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("frontend")
-    config = write_model_config(root)
-    weights = make_random_checkpoint(TINY_MODEL, root / "w.pt", config, seed=5)
-    export_model(TINY_MODEL, root / "onnx", weights=str(weights), model_config_file=str(config))
-    return root / "onnx"
-
-
 def rover_config(
-    onnx_dir: Path, cache: Path, pipeline: str = "", prompts: str = "", extra: str = ""
+    tiny_clip_onnx: Path, cache: Path, pipeline: str = "", prompts: str = "", extra: str = ""
 ):
     return load_config_text(
-        f"pipeline: {{encoder: onnx, model: {TINY_MODEL}, weights: '{onnx_dir}', device: cpu"
+        f"pipeline: {{encoder: onnx, model: {TINY_MODEL}, weights: '{tiny_clip_onnx}', device: cpu"
         f"{pipeline}}}\nprompts: {{cache_dir: '{cache}'{prompts}}}\n{extra}"
     )
 
@@ -48,8 +36,10 @@ def camera(seed: int = 0, h: int = 480, w: int = 640) -> np.ndarray:
     return np.clip(base + rng.normal(0, 30, (h, w, 3)), 0, 255).astype(np.uint8)
 
 
-def test_frame_to_perception_in_three_stages(onnx_dir: Path, tmp_path: Path) -> None:
-    front = PerceptionFrontend.from_config(rover_config(onnx_dir, tmp_path), "a brown teddy bear")
+def test_frame_to_perception_in_three_stages(tiny_clip_onnx: Path, tmp_path: Path) -> None:
+    front = PerceptionFrontend.from_config(
+        rover_config(tiny_clip_onnx, tmp_path), "a brown teddy bear"
+    )
     frame = Frame(camera(), stamp=12.5, seq=3)
     tiles = front.preprocess(frame)
     assert tiles.batch.shape == (6, 3, 64, 64)  # the model's own input size
@@ -70,7 +60,7 @@ def test_frame_to_perception_in_three_stages(onnx_dir: Path, tmp_path: Path) -> 
     assert np.all(front(frame).familiarity == 0.0)
 
 
-def test_warm_start_encodes_no_text(onnx_dir: Path, tmp_path: Path, monkeypatch) -> None:
+def test_warm_start_encodes_no_text(tiny_clip_onnx: Path, tmp_path: Path, monkeypatch) -> None:
     calls: list[int] = []
     real = OrtEncoder.encode_texts
 
@@ -79,7 +69,7 @@ def test_warm_start_encodes_no_text(onnx_dir: Path, tmp_path: Path, monkeypatch)
         return real(self, texts)
 
     monkeypatch.setattr(OrtEncoder, "encode_texts", counting)
-    config = rover_config(onnx_dir, tmp_path / "cache")
+    config = rover_config(tiny_clip_onnx, tmp_path / "cache")
     cold = PerceptionFrontend.from_config(config, "a red ball")
     n_prompts = len(cold.navigability.database.prompts) + len(cold.target.database.prompts)
     assert sum(calls) == n_prompts
@@ -92,15 +82,17 @@ def test_warm_start_encodes_no_text(onnx_dir: Path, tmp_path: Path, monkeypatch)
     assert 0 < sum(calls) <= len(warm.target.database.prompts)
 
 
-def test_no_target_means_no_tile_claims_one(onnx_dir: Path, tmp_path: Path) -> None:
-    front = PerceptionFrontend.from_config(rover_config(onnx_dir, tmp_path))
+def test_no_target_means_no_tile_claims_one(tiny_clip_onnx: Path, tmp_path: Path) -> None:
+    front = PerceptionFrontend.from_config(rover_config(tiny_clip_onnx, tmp_path))
     assert front.target is None
     np.testing.assert_array_equal(front(Frame(camera(), 0.0)).target, NO_TARGET)
 
 
-def test_config_drives_grid_colour_order_and_familiarity(onnx_dir: Path, tmp_path: Path) -> None:
+def test_config_drives_grid_colour_order_and_familiarity(
+    tiny_clip_onnx: Path, tmp_path: Path
+) -> None:
     config = rover_config(
-        onnx_dir,
+        tiny_clip_onnx,
         tmp_path,
         pipeline=", grid_rows: 3, grid_cols: 4",
         extra="familiarity: {capacity: 10, merge: rolling, half_life_s: null}\n",
@@ -115,22 +107,22 @@ def test_config_drives_grid_colour_order_and_familiarity(onnx_dir: Path, tmp_pat
     np.testing.assert_allclose(bgr.navigability, rgb.navigability, atol=1e-6)
 
 
-def test_target_database_file_from_config(onnx_dir: Path, tmp_path: Path) -> None:
+def test_target_database_file_from_config(tiny_clip_onnx: Path, tmp_path: Path) -> None:
     db = tmp_path / "mug.yaml"
     db.write_text(
         "positive: {templates: ['a photo of <target>']}\n"
         "negative: {templates: ['a photo of a {box|mug|table}']}\n"
     )
-    config = rover_config(onnx_dir, tmp_path, prompts=f", target: '{db}'")
+    config = rover_config(tiny_clip_onnx, tmp_path, prompts=f", target: '{db}'")
     front = PerceptionFrontend.from_config(config, "a blue mug")
     assert front.target.database.positive == ("a photo of a blue mug",)
     assert front.target.database.negative == ("a photo of a box", "a photo of a table")
 
 
 def test_non_finite_embeddings_score_neutral_and_are_not_memorised(
-    onnx_dir: Path, tmp_path: Path, monkeypatch
+    tiny_clip_onnx: Path, tmp_path: Path, monkeypatch
 ) -> None:
-    front = PerceptionFrontend.from_config(rover_config(onnx_dir, tmp_path), "a ball")
+    front = PerceptionFrontend.from_config(rover_config(tiny_clip_onnx, tmp_path), "a ball")
     real = OrtEncoder.encode_images
 
     def glitch(self, batch):

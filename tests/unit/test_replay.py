@@ -16,11 +16,8 @@ pytest.importorskip("open_clip")
 from drivers.clock import SystemClock
 from hal.types import Attitude, Frame, Pose
 from rover_fw.config import load_config_text
-from rover_fw.perception.encoders.export import export_model
 from rover_fw.perception.encoders.random_weights import (
     TINY_MODEL,
-    make_random_checkpoint,
-    write_model_config,
 )
 from rover_fw.perception.frontend import PerceptionFrontend
 from rover_fw.runtime.recorder import Recorder
@@ -36,18 +33,9 @@ negative:
 """
 
 
-@pytest.fixture(scope="module")
-def onnx_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("replay-model")
-    config = write_model_config(root)
-    weights = make_random_checkpoint(TINY_MODEL, root / "w.pt", config, seed=11)
-    export_model(TINY_MODEL, root / "onnx", weights=str(weights), model_config_file=str(config))
-    return root / "onnx"
-
-
-def _config(onnx_dir: Path, cache: Path, rec: Path):
+def _config(onnx: Path, cache: Path, rec: Path):
     return load_config_text(
-        f"pipeline: {{encoder: onnx, model: {TINY_MODEL}, weights: '{onnx_dir}', device: cpu}}\n"
+        f"pipeline: {{encoder: onnx, model: {TINY_MODEL}, weights: '{onnx}', device: cpu}}\n"
         f"prompts: {{cache_dir: '{cache}', target_text: 'a brown teddy bear'}}\n"
         f"recorder: {{folder: '{rec}'}}\n"
     )
@@ -95,9 +83,9 @@ def _record(config, n: int = 12) -> Path:
 
 
 def test_replay_with_the_same_perception_changes_nothing_new_prompts_do(
-    onnx_dir: Path, tmp_path: Path
+    tiny_clip_onnx: Path, tmp_path: Path
 ) -> None:
-    config = _config(onnx_dir, tmp_path / "cache", tmp_path / "rec")
+    config = _config(tiny_clip_onnx, tmp_path / "cache", tmp_path / "rec")
     path = _record(config)
     assert recorded_config(path) == config
 
@@ -121,8 +109,8 @@ def test_replay_with_the_same_perception_changes_nothing_new_prompts_do(
     assert (tmp_path / "out" / "replay.png").read_bytes()[:4] == b"\x89PNG"
 
 
-def test_replay_cli(onnx_dir: Path, tmp_path: Path) -> None:
-    config = _config(onnx_dir, tmp_path / "cache", tmp_path / "rec")
+def test_replay_cli(tiny_clip_onnx: Path, tmp_path: Path) -> None:
+    config = _config(tiny_clip_onnx, tmp_path / "cache", tmp_path / "rec")
     path = _record(config, n=6)
     prompts = tmp_path / "nav.yaml"
     prompts.write_text(NEW_PROMPTS)
