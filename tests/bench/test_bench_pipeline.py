@@ -88,10 +88,13 @@ def _deliver(config, front: PerceptionFrontend, mode: str, delays: list[float]) 
     return time.monotonic() - t0
 
 
+@pytest.mark.parametrize("threads", [None, 1], ids=["threads-default", "threads-1"])
 @pytest.mark.parametrize("mode", ["sequential", "concurrent"])
-def test_pipeline_decisions(benchmark, frontend_config, mode: str) -> None:
+def test_pipeline_decisions(benchmark, frontend_config, mode: str, threads: int | None) -> None:
     benchmark.group = "pipeline: 6 decisions, ViT-B-32 ORT fp32, 640x480 @ 30 fps source"
-    front = PerceptionFrontend.from_config(frontend_config, "a brown teddy bear")
+    pipe = frontend_config.pipeline.model_copy(update={"encoder_threads": threads})
+    config = frontend_config.model_copy(update={"pipeline": pipe})
+    front = PerceptionFrontend.from_config(config, "a brown teddy bear")
     delays: list[float] = []
     benchmark.pedantic(_deliver, args=(frontend_config, front, mode, delays), **ROUNDS)
     benchmark.extra_info["decision_delay_p50_ms"] = round(1000 * float(np.median(delays)), 1)
