@@ -2,20 +2,21 @@
 
 The whole firmware runs against the simulated rover: real DroneCAN driver, sim ESC
 node on the bus, sim FC over UDP, sim LD06 in a pty. Perception is scripted to say
-"everything ahead is free", so the mission drives straight at a box and only the
-supervisor stands between the rover and the box.
+"everything ahead is free" and every decision is replaced by "drive ahead", so
+the rover drives straight at a box and only the supervisor stands between them.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hal.types import Frame
+from hal.types import Frame, MotionCommand
 from rover_fw.config.schema import RoverConfig
 from rover_fw.perception.result import Perception
 from rover_fw.runtime.devices import DeviceSet
@@ -23,6 +24,8 @@ from rover_fw.runtime.firmware import Firmware
 from rover_fw.runtime.trips import SupervisorEvent
 
 pytestmark = pytest.mark.slow
+
+FULL_AHEAD = MotionCommand(vx=0.6)  # straight ahead, whatever the mission decided
 
 
 class AllFree:
@@ -42,6 +45,25 @@ class AllFree:
         pass
 
 
+def _proximity(event: SupervisorEvent, kind: str) -> bool:
+    return event.check == "lidar_proximity" and event.kind == kind
+
+
+def _halts(events: list[SupervisorEvent], now: float) -> list[tuple[float, float]]:
+    """(trip, resume) times of the LiDAR halts; one still holding ends ``now``."""
+    out: list[tuple[float, float]] = []
+    start: float | None = None
+    for e in events:
+        if _proximity(e, "trip") and start is None:
+            start = e.time
+        elif _proximity(e, "resume") and start is not None:
+            out.append((start, e.time))
+            start = None
+    if start is not None:
+        out.append((start, now))
+    return out
+
+
 def test_no_nonzero_command_on_the_bus_while_the_lidar_halt_holds(bundled_map: Path) -> None:
     from sim_hal.rig import SimRig
 
@@ -58,33 +80,31 @@ def test_no_nonzero_command_on_the_bus_while_the_lidar_halt_holds(bundled_map: P
     commands: list[tuple[float, int, float]] = []
     lock = threading.Lock()
 
-    def on_command(esc_id: int, rpm: float, t: float) -> None:
-        with lock:
-            commands.append((t, esc_id, rpm))
+    def on_command(esc_id: int, rpm: float, _wall: float) -> None:
+        with lock:  # stamped on the sim clock, the supervisor's clock
+            commands.append((rig.clock.now(), esc_id, rpm))
 
     rig.esc.on_command = on_command
-    halts: list[list[float]] = []  # [trip time, resume time] in time.monotonic
 
     fw_config = rig.firmware_config()
     rig.start()
     devices = DeviceSet.from_config(fw_config, **rig.device_context())
     fw = Firmware(fw_config, devices, AllFree(), target="nothing", gcs=False)
-    on_event = fw._on_event
-
-    def record(event: SupervisorEvent) -> None:
-        if event.check == "lidar_proximity":
-            if event.kind == "trip":
-                halts.append([time.monotonic(), float("inf")])
-            elif event.kind == "resume" and halts:
-                halts[-1][1] = time.monotonic()
-        on_event(event)
-
-    fw.supervisor._on_event = record
+    # the worst decision layer: it keeps asking to drive ahead, halted or not, so
+    # only the supervisor stands between the rover and the box
+    submit = fw.supervisor.submit
+    fw.supervisor.submit = lambda cmd: submit(  # type: ignore[method-assign]
+        replace(FULL_AHEAD, stamp=cmd.stamp, source_stamp=cmd.source_stamp)
+    )
     try:
         fw.start()
         deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and not (halts and time.monotonic() - halts[0][0] > 3):
+        while time.monotonic() < deadline:
+            trips = [e.time for e in fw.supervisor.events() if _proximity(e, "trip")]
+            if trips and rig.clock.now() - trips[0] > 3.0:
+                break
             time.sleep(0.1)
+        halts = _halts(fw.supervisor.events(), rig.clock.now())
     finally:
         fw.stop()
         devices.close()
