@@ -89,13 +89,13 @@ class SimRig:
         if target_at is not None:
             world.place_target(target_at)
         self.clock = SimClock(stall_timeout_s=config.sim.clock_stall_timeout_s)
-        scheme = config.devices.esc.split(":", 1)[0]
+        self.esc_scheme = config.devices.esc.split(":", 1)[0]
         self.can_channel = f"rover-sim-{uuid.uuid4().hex[:8]}"
         params = SimEscParams.from_config(config, seed=config.sim.seed)
         opener = bus_opener("virtual", self.can_channel)
         self.esc: SimEscNode = (
             SimVescNode(opener, params, self.clock, pole_pairs=config.esc.vesc_pole_pairs)
-            if scheme == "vesc"
+            if self.esc_scheme == "vesc"
             else SimDroneCanEscNode(opener, params, self.clock)
         )
         self._opened.append(self.esc)
@@ -117,10 +117,9 @@ class SimRig:
     # -- what the firmware connects to -----------------------------------------------------
     def firmware_config(self) -> RoverConfig:
         """``config`` with every device string pointing at this rig."""
-        scheme = self.config.devices.esc.split(":", 1)[0]
         devices = self.config.devices.model_copy(
             update={
-                "esc": f"{scheme}:virtual:{self.can_channel}",
+                "esc": f"{self.esc_scheme}:virtual:{self.can_channel}",
                 "fc": f"mavlink:udpout:127.0.0.1:{self.fc.port}",
                 "camera": "sim:front",
                 "lidar": f"lds2d:LD06:{self.lidar.port}",

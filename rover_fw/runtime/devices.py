@@ -48,16 +48,6 @@ class DeviceSet:
         esc, fc, camera = opened
         return cls(clock=clock, esc=esc, fc=fc, camera=camera, lidar=lidar)
 
-    def health(self) -> dict[str, dict[str, int]]:
-        out = {
-            "esc": self.esc.health.snapshot(),
-            "fc": self.fc.health.snapshot(),
-            "camera": self.camera.health.snapshot(),
-        }
-        if self.lidar is not None:
-            out["lidar"] = self.lidar.health.snapshot()
-        return out
-
     def close(self) -> None:
         """Close every device, the ESC bus last so the wheels get zero until the end."""
         for device in (self.camera, self.lidar, self.fc, self.esc):

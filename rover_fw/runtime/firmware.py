@@ -216,7 +216,7 @@ class Firmware:
             self._pose,
             self._attitude,
             halted=self.supervisor.halted,
-            forward_range=self.supervisor.status().forward_range_m,
+            forward_range=self.supervisor.forward_range(),
         )
         if self.mission.state == "manual" or now <= self._fresh_until:
             self.supervisor.submit(command)
@@ -245,10 +245,7 @@ class Firmware:
 
     # -- callbacks -------------------------------------------------------------------------
     def _on_transition(self, record: TransitionRecord) -> None:
-        self.log.transitions.append(record)
-        log.info(
-            "state %s -> %s (%s: %s)", record.source, record.dest, record.trigger, record.reason
-        )
+        self.log.transitions.append(record)  # the state machine logs it already
         if self.recorder is not None:
             self.recorder.transition(record.source, record.dest, record.trigger, record.reason)
         if self.gcs is not None:
@@ -258,7 +255,6 @@ class Firmware:
         self.log.look_arounds.append(result)
 
     def _on_event(self, event: SupervisorEvent) -> None:
-        log.warning("supervisor %s %s: %s", event.kind, event.check, event.reason)
         if self.recorder is not None:
             self.recorder.event(event)
 

@@ -122,7 +122,6 @@ def replay(
     perception.reset_mission()
     poses = _PoseTrack()
     by_seq: dict[int, FrameComparison] = {}
-    pending: dict[int, Perception] = {}  # original perceptions that came before their frame
     originals: dict[float, MotionCommand] = {}  # recorded decisions by source stamp
     started = False
     for record in recording:
@@ -132,10 +131,8 @@ def replay(
             result.original_transitions.append(record)
         elif isinstance(record, Perception):
             result.original_source = record.source
-            entry = by_seq.get(record.seq)
-            if entry is None:
-                pending[record.seq] = record
-            else:
+            entry = by_seq.get(record.seq)  # recorded after its frame; None if it was dropped
+            if entry is not None:
                 entry.original = record
         elif isinstance(record, MotionCommand) and record.source_stamp is not None:
             originals[record.source_stamp] = record
@@ -151,9 +148,7 @@ def replay(
                 else None
             )
             command = mission.step(new, pose, attitude, halted=False, now=record.stamp)
-            entry = FrameComparison(
-                record.seq, record.stamp, new, command, original=pending.pop(record.seq, None)
-            )
+            entry = FrameComparison(record.seq, record.stamp, new, command)
             by_seq[record.seq] = entry
             result.frames.append(entry)
             if progress is not None:

@@ -60,7 +60,6 @@ class MissionSummary:
     transitions: list[tuple[float, str, str, str]] = field(default_factory=list)  # t,from,to,why
     supervisor_events: list[tuple[float, str, str]] = field(default_factory=list)  # t,check,why
     look_around_plots: list[str] = field(default_factory=list)  # file names in the folder
-    start: tuple[float, float] | None = None
     target_xy: tuple[float, float] | None = None
     contacts: int = 0
     extra: dict[str, Any] = field(default_factory=dict)

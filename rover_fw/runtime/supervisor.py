@@ -417,12 +417,18 @@ class Supervisor:
         with self._lock:
             return list(self._events)
 
+    def forward_range(self) -> float | None:
+        """Closest return straight ahead in the footprint's band (target lock's range)."""
+        with self._lock:
+            view = self._last_obs.scan if self._last_obs is not None else None
+            return view.range_ahead(self._band) if view is not None else None
+
     def status(self) -> SupervisorStatus:
         with self._lock:
             obs = self._last_obs
             view = obs.scan if obs is not None else None
             nearest = view.nearest if view is not None else None
-            ahead = view.range_ahead(self._band) if view is not None else None
+            ahead = self.forward_range()
             trips = self._book.active()
             return SupervisorStatus(
                 time=self._clock.now(),
