@@ -110,6 +110,12 @@ class EscTelemetry:
     stamp: float
 
 
+def wrap_angle(angle: float) -> float:
+    """``angle`` folded into (-pi, pi], the heading convention of :class:`Attitude`."""
+    folded = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if folded == -math.pi else folded
+
+
 @dataclass(frozen=True)
 class Attitude:
     """Heading from the flight controller; yaw in radians, CCW positive, in (-pi, pi]."""

@@ -20,7 +20,7 @@ from typing import Any
 
 from drivers.fc.mavlink2 import dialect
 from hal.interfaces import DeviceHealth
-from hal.types import Attitude, ImuSample
+from hal.types import Attitude, ImuSample, wrap_angle
 
 STANDARD_GRAVITY = 9.80665
 _ANGLE_LIMIT = math.pi + 1e-3
@@ -39,12 +39,6 @@ _NOT_AUTOPILOT_TYPES = frozenset(
         dialect().MAV_TYPE_CAMERA,
     }
 )
-
-
-def wrap_pi(angle: float) -> float:
-    """``angle`` wrapped into (-pi, pi]."""
-    wrapped = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 class MessageError(ValueError):
@@ -172,7 +166,7 @@ class MavlinkMessageHandler:
         _finite("attitude", roll, pitch, yaw)
         if max(abs(roll), abs(pitch), abs(yaw)) > _ANGLE_LIMIT:
             raise MessageError(f"attitude angle outside [-pi, pi]: {(roll, pitch, yaw)}")
-        attitude = Attitude(roll=roll, pitch=pitch, yaw=wrap_pi(yaw), yaw_rate=rate, stamp=stamp)
+        attitude = Attitude(roll=roll, pitch=pitch, yaw=wrap_angle(yaw), yaw_rate=rate, stamp=stamp)
         self.health.count("attitude")
         with self._lock:
             self._attitude = attitude
@@ -211,7 +205,7 @@ class MavlinkMessageHandler:
         self._store_attitude(
             math.radians(msg.Roll),
             -math.radians(msg.Pitch),
-            wrap_pi(-math.radians(msg.Yaw)),
+            wrap_angle(-math.radians(msg.Yaw)),
             rate,
             stamp,
         )

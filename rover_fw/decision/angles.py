@@ -2,20 +2,14 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-
-def wrap(angle: float) -> float:
-    """``angle`` folded into (-pi, pi], the convention of :class:`hal.types.Attitude`."""
-    folded = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if folded == -math.pi else folded
+from hal.types import wrap_angle
 
 
 def difference(a: float, b: float) -> float:
     """Signed shortest turn from ``b`` to ``a`` in (-pi, pi]."""
-    return wrap(a - b)
+    return wrap_angle(a - b)
 
 
 def column_bearings(cols: int, hfov_rad: float) -> np.ndarray:

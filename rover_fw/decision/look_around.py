@@ -17,8 +17,9 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import find_peaks
 
+from hal.types import wrap_angle
 from rover_fw.config.schema import LookAround as LookAroundSettings
-from rover_fw.decision.angles import column_bearings, difference, row_weights, wrap
+from rover_fw.decision.angles import column_bearings, difference, row_weights
 from rover_fw.perception.result import Perception
 
 FULL_TURN = 2.0 * math.pi
@@ -101,7 +102,7 @@ def rank(
     chosen: list[Candidate] = []
 
     def take(index: int, is_target: bool) -> None:
-        heading = wrap(float(centres[index]))
+        heading = wrap_angle(float(centres[index]))
         if len(chosen) >= settings.max_candidates or np.isnan(score[index]):
             return
         if any(abs(difference(heading, c.heading)) < separation for c in chosen):
@@ -143,7 +144,7 @@ class LookAroundScan:
         self.skipped = 0  # frames that came before any heading was known
         self._times: list[float] = []
         self._unwrapped: list[float] = []
-        self.start_heading = 0.0 if heading is None else wrap(heading)
+        self.start_heading = 0.0 if heading is None else wrap_angle(heading)
         if heading is not None:
             self.observe_heading(now, heading)
         self._sum = np.zeros(self.bins)
@@ -153,7 +154,7 @@ class LookAroundScan:
     def observe_heading(self, stamp: float, heading: float) -> None:
         """Feed the FC heading; the turn is measured on it, not on the commanded rate."""
         if not self._unwrapped:
-            self.start_heading = wrap(heading)
+            self.start_heading = wrap_angle(heading)
             self._times.append(stamp)
             self._unwrapped.append(self.start_heading)
             return
@@ -167,7 +168,7 @@ class LookAroundScan:
 
     def heading_at(self, stamp: float) -> float:
         """FC heading at ``stamp``, interpolated (clamped at the ends of the history)."""
-        return wrap(float(np.interp(stamp, self._times, self._unwrapped)))
+        return wrap_angle(float(np.interp(stamp, self._times, self._unwrapped)))
 
     def add_frame(self, p: Perception) -> None:
         """Bin one frame: each column's score goes to every bin its field of view covers."""

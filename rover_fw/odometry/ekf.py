@@ -14,6 +14,7 @@ import math
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
+from hal.types import wrap_angle
 from rover_fw.config.schema import OdometrySettings
 
 X, Y, YAW, VX, VY, WZ = range(6)
@@ -22,14 +23,8 @@ _HEADING_ROW = np.eye(6)[[YAW]]
 _RATE_ROW = np.eye(6)[[WZ]]
 
 
-def wrap_pi(angle: float) -> float:
-    """``angle`` wrapped into (-pi, pi]."""
-    wrapped = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
-
-
 def _wrapped_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
-    return np.array([wrap_pi(float(z[0] - hx[0]))])
+    return np.array([wrap_angle(float(z[0] - hx[0]))])
 
 
 class PlanarEkf(ExtendedKalmanFilter):
@@ -49,7 +44,7 @@ class PlanarEkf(ExtendedKalmanFilter):
         c, s = math.cos(x[YAW]), math.sin(x[YAW])
         x[X] += (x[VX] * c - x[VY] * s) * dt
         x[Y] += (x[VX] * s + x[VY] * c) * dt
-        x[YAW] = wrap_pi(x[YAW] + x[WZ] * dt)
+        x[YAW] = wrap_angle(x[YAW] + x[WZ] * dt)
         self.x = x
 
     def step(self, dt: float) -> None:
@@ -101,7 +96,7 @@ class PlanarEkf(ExtendedKalmanFilter):
             R=np.array([[std**2]]),
             residual=_wrapped_residual,
         )
-        self.x[YAW] = wrap_pi(float(self.x[YAW]))
+        self.x[YAW] = wrap_angle(float(self.x[YAW]))
 
     def update_yaw_rate(self, rate: float, std: float) -> None:
         self.update(
@@ -110,7 +105,7 @@ class PlanarEkf(ExtendedKalmanFilter):
 
     def set_heading(self, yaw: float, std: float) -> None:
         """Adopt an absolute heading outright (the first one from the FC)."""
-        self.x[YAW] = wrap_pi(yaw)
+        self.x[YAW] = wrap_angle(yaw)
         self.P[YAW, :] = 0.0
         self.P[:, YAW] = 0.0
         self.P[YAW, YAW] = std**2

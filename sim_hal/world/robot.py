@@ -16,6 +16,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
+from hal.types import wrap_angle
 from sim_hal.world.scene import Scene
 
 PENETRATION_TOLERANCE_M = 1e-3
@@ -45,14 +46,6 @@ class Motion:
     y: float
     yaw: float
     blocked: bool
-
-
-def wrap_angle(a: float) -> float:
-    """Angle in (-pi, pi]."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
 
 
 class RobotBody:

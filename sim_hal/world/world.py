@@ -25,7 +25,7 @@ from rover_fw.config.schema import RoverConfig
 from sim_hal.world.engine import Backend, CameraImage, Engine
 from sim_hal.world.occupancy import OccupancyMap, downsample_factor, load_map
 from sim_hal.world.places import COMPUTED, FreeSpace, Place, load_places
-from sim_hal.world.robot import RAY_MASK, Contact, Motion, RobotBody, wrap_angle
+from sim_hal.world.robot import RAY_MASK, Contact, Motion, RobotBody
 from sim_hal.world.scene import PROP_SIZES, Body, Scene
 
 GRAVITY = 9.80665
@@ -462,4 +462,4 @@ class World:
             return math.hypot(self.target.x - self.robot.x, self.target.y - self.robot.y)
 
 
-__all__ = ["World", "wrap_angle"]
+__all__ = ["World"]

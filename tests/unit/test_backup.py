@@ -7,9 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from hal.types import Attitude, MotionCommand, Pose
+from hal.types import Attitude, MotionCommand, Pose, wrap_angle
 from rover_fw.config.schema import RoverConfig, Trap
-from rover_fw.decision.angles import wrap
 from rover_fw.decision.backup import BackUp, away_from
 from rover_fw.perception.result import Perception
 from statemachine.mission import Mission
@@ -72,7 +71,7 @@ class Rover:
         cmd = self.mission.last_command
         self.t = round(self.t + 0.1, 9)
         if move and not halted:
-            self.yaw = wrap(self.yaw + cmd.yaw_rate * 0.1)
+            self.yaw = wrap_angle(self.yaw + cmd.yaw_rate * 0.1)
             self.distance += math.hypot(cmd.vx, cmd.vy) * 0.1
         pose = Pose(yaw=self.yaw, distance=self.distance, stamp=self.t)
         att = Attitude(0.0, 0.0, self.yaw, cmd.yaw_rate, self.t)

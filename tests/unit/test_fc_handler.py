@@ -6,9 +6,10 @@ import math
 
 import pytest
 
-from drivers.fc.handler import MavlinkMessageHandler, wrap_pi
+from drivers.fc.handler import MavlinkMessageHandler
 from drivers.fc.mavlink2 import dialect
 from hal.interfaces import DeviceHealth
+from hal.types import wrap_angle
 
 
 def _codec(system: int = 1, component: int = 1):
@@ -132,8 +133,8 @@ def test_command_ack_is_kept_per_command() -> None:
     ("angle", "wrapped"),
     [(math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi / 2, -math.pi / 2), (0.1, 0.1)],
 )
-def test_wrap_pi_is_half_open(angle: float, wrapped: float) -> None:
-    assert wrap_pi(angle) == pytest.approx(wrapped)
+def test_wrap_angle_is_half_open(angle: float, wrapped: float) -> None:
+    assert wrap_angle(angle) == pytest.approx(wrapped)
 
 
 def test_unknown_imu_message_is_a_clear_error() -> None:

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.types import wrap_angle
 from rover_fw.config.schema import LookAround
-from rover_fw.decision.angles import column_bearings, difference, row_weights, wrap
+from rover_fw.decision.angles import column_bearings, difference, row_weights
 from rover_fw.decision.heading import HeadingHold
 from rover_fw.decision.look_around import LookAroundResult, LookAroundScan, rank
 from rover_fw.decision.look_around_plot import plot_look_around
@@ -39,7 +40,7 @@ def frame(
     target: HeadingMap | None = None,
     fam: HeadingMap | None = None,
 ) -> Perception:
-    looks = [wrap(heading + b) for b in column_bearings(3, HFOV)]
+    looks = [wrap_angle(heading + b) for b in column_bearings(3, HFOV)]
     row = lambda f, default: [f(h) if f else default for h in looks]  # noqa: E731
     two = lambda v: np.array([v, v], dtype=float)  # noqa: E731
     return Perception(
@@ -73,10 +74,10 @@ def scan_world(
         t += dt
         unwrapped += scan.yaw_rate() * dt
         history.append((t, unwrapped))
-        scan.observe_heading(t, wrap(unwrapped))
+        scan.observe_heading(t, wrap_angle(unwrapped))
         captured = t - lag
         at = float(np.interp(captured, [h[0] for h in history], [h[1] for h in history]))
-        scan.add_frame(frame(wrap(at), captured, nav, target, fam))
+        scan.add_frame(frame(wrap_angle(at), captured, nav, target, fam))
     return scan.result(t)
 
 
@@ -90,8 +91,8 @@ def close(a_deg: float, b_deg: float, tol: float = 12.0) -> bool:
 
 # ---------------------------------------------------------------- angle helpers
 def test_wrap_and_difference() -> None:
-    assert wrap(3 * math.pi) == pytest.approx(math.pi)
-    assert wrap(-math.pi) == pytest.approx(math.pi)
+    assert wrap_angle(3 * math.pi) == pytest.approx(math.pi)
+    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
     assert difference(math.radians(170), math.radians(-170)) == pytest.approx(math.radians(-20))
 
 
@@ -121,7 +122,7 @@ def test_turn_rate_and_stop() -> None:
     scan.begin(0.0, 0.0)
     assert scan.yaw_rate() == 0.5
     for i in range(1, 80):
-        scan.observe_heading(i * 0.1, wrap(i * 0.1))  # 1 rad/s actual
+        scan.observe_heading(i * 0.1, wrap_angle(i * 0.1))  # 1 rad/s actual
     assert scan.done(8.0) and scan.yaw_rate() == 0.0
 
 

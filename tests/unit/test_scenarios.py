@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from hal.interfaces import Clock
-from hal.types import Attitude, MotionCommand, Pose
+from hal.types import Attitude, MotionCommand, Pose, wrap_angle
 from rover_fw.config.schema import Ablation, RoverConfig
-from rover_fw.decision.angles import column_bearings, difference, wrap
+from rover_fw.decision.angles import column_bearings, difference
 from rover_fw.decision.look_around_plot import plot_look_around
 from rover_fw.perception.result import Perception
 from statemachine.mission import Mission
@@ -120,7 +120,7 @@ class World:
         if clearance(nx, ny, self.walls) > self.radius:
             self.distance += math.hypot(nx - self.x, ny - self.y)
             self.x, self.y = nx, ny
-        self.yaw = wrap(self.yaw + cmd.yaw_rate * dt)
+        self.yaw = wrap_angle(self.yaw + cmd.yaw_rate * dt)
         self.trail.append((self.x, self.y))
 
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from hal.interfaces import Clock
-from hal.types import Attitude, MotionCommand, Pose
+from hal.types import Attitude, MotionCommand, Pose, wrap_angle
 from rover_fw.config.schema import Ablation, Geometry, Limits, Mixer, RoverConfig
-from rover_fw.decision.angles import column_bearings, difference, wrap
+from rover_fw.decision.angles import column_bearings, difference
 from rover_fw.perception.result import Perception
 from statemachine.machine import MissionMachine, TransitionRecord
 from statemachine.mission import Mission
@@ -90,8 +90,8 @@ class Rig:
             p = source(self)
         else:
             p = source
-        pose = Pose(yaw=wrap(self.yaw), distance=self.distance, stamp=self.t)
-        attitude = Attitude(0.0, 0.0, wrap(self.yaw), cmd.yaw_rate, self.t)
+        pose = Pose(yaw=wrap_angle(self.yaw), distance=self.distance, stamp=self.t)
+        attitude = Attitude(0.0, 0.0, wrap_angle(self.yaw), cmd.yaw_rate, self.t)
         return self.mission.step(p, pose, attitude, halted, forward_range=forward_range, now=self.t)
 
     def until(
@@ -125,7 +125,7 @@ def open_towards(deg: float) -> FrameSource:
     """World where only headings within 30 deg of ``deg`` are navigable."""
 
     def source(rig: Rig) -> Perception:
-        looks = [wrap(rig.yaw + b) for b in column_bearings(3, HFOV)]
+        looks = [wrap_angle(rig.yaw + b) for b in column_bearings(3, HFOV)]
         nav = [
             0.8 if abs(difference(h, math.radians(deg))) < math.radians(30) else -0.6 for h in looks
         ]
@@ -320,7 +320,7 @@ def test_trapped_recovers_with_a_rewarded_look_around() -> None:
     assert rig.state == TRAPPED  # settles first
     rig.until(LOOK_AROUND)
     assert rig.last().trigger == "recover"
-    assert rig.mission.scan.trap_heading == pytest.approx(wrap(trap_heading))
+    assert rig.mission.scan.trap_heading == pytest.approx(wrap_angle(trap_heading))
     rig.until(NAVIGATE)
     result = rig.mission.last_look_around
     assert result is not None and result.trap_heading is not None
