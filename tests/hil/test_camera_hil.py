@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from hil_polling import wait_until
+from polling import wait_until
 
 from drivers.camera.grabber import CameraOpenError
 from drivers.camera.opencv_camera import OpenCvCamera

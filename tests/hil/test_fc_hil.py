@@ -11,7 +11,7 @@ import socket
 from collections.abc import Iterator
 
 import pytest
-from hil_polling import wait_until
+from polling import wait_until
 
 from drivers.clock import SystemClock
 from drivers.fc.mavlink2 import dialect

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from hil_polling import wait_until
+from polling import wait_until
 
 from drivers.lidar.lds2d_lidar import Lds2dLidar, LidarModelError
 from hal.registry import build_device

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import pytest
+from polling import wait_until
 
 from drivers.clock import SystemClock
 from hal.types import Frame
@@ -31,14 +32,6 @@ class FrameSource:
             return None
         time.sleep(self.period)
         return Frame(self.image, stamp=time.monotonic(), seq=seq)
-
-
-def _wait_for(predicate, deadline_s: float = 10.0) -> None:
-    end = time.monotonic() + deadline_s
-    while not predicate():
-        if time.monotonic() > end:
-            raise AssertionError("condition not reached before the deadline")
-        time.sleep(0.005)
 
 
 class Tracker:
@@ -92,7 +85,7 @@ def test_concurrent_mode_drops_stale_frames_and_delivers_in_order() -> None:
         "concurrent",
     )
     with pipe:
-        _wait_for(lambda: len(delivered) >= 20)
+        assert wait_until(lambda: len(delivered) >= 20, timeout=10.0)
     seqs = [p.seq for p in delivered]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
     assert pipe.dropped()["inference"] > 0  # the slow stage skipped stale frames
@@ -113,7 +106,7 @@ def test_sequential_mode_runs_one_stage_at_a_time() -> None:
         "sequential",
     )
     with pipe:
-        _wait_for(lambda: len(delivered) >= 10)
+        assert wait_until(lambda: len(delivered) >= 10, timeout=10.0)
     assert tracker.max_active == 1
     assert sum(pipe.dropped().values()) == 0
     seqs = [p.seq for p in delivered]
@@ -136,7 +129,9 @@ def test_a_failing_stage_drops_that_frame_and_the_pipeline_goes_on(mode: str) ->
         mode,  # type: ignore[arg-type]
     )
     with pipe:
-        _wait_for(lambda: len(delivered) >= 10 and pipe.stats["preprocess"].failed >= 3)
+        assert wait_until(
+            lambda: len(delivered) >= 10 and pipe.stats["preprocess"].failed >= 3, timeout=10.0
+        )
     assert all(p.seq % 3 for p in delivered)
     assert "bad tile" in (pipe.stats["preprocess"].last_error or "")
 

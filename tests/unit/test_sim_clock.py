@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import pytest
+from polling import wait_until
 
 from hal.registry import build_device
 from rover_fw.config import load_config_text
@@ -19,15 +19,6 @@ from sim_hal.world.loop import SimLoop
 def world() -> Iterator[World]:
     with World.open_floor((8.0, 8.0), backend="tiny") as w:
         yield w
-
-
-def _until(condition: Callable[[], bool]) -> None:
-    """Poll (bounded, 5 s) until another thread reached the state the test needs."""
-    for _ in range(500):
-        if condition():
-            return
-        time.sleep(0.01)
-    raise AssertionError("condition not reached in 5 s")
 
 
 def test_free_running_sleep_advances_time_at_once() -> None:
@@ -58,7 +49,7 @@ def test_driven_sleep_waits_for_the_driver() -> None:
     woke: list[float] = []
     sleeper = threading.Thread(target=lambda: (clock.sleep(1.0), woke.append(clock.now())))
     sleeper.start()
-    _until(lambda: clock.waiting == 1)
+    assert wait_until(lambda: clock.waiting == 1, timeout=5.0)
     for _ in range(5):
         clock.advance(0.1)
     assert not woke  # only 0.5 s of simulated time so far
@@ -84,7 +75,7 @@ def test_detach_releases_sleepers_into_free_running() -> None:
     done = threading.Event()
     sleeper = threading.Thread(target=lambda: (clock.sleep(3.0), done.set()))
     sleeper.start()
-    _until(lambda: clock.waiting == 1)
+    assert wait_until(lambda: clock.waiting == 1, timeout=5.0)
     clock.detach()
     sleeper.join(5.0)
     assert done.is_set() and clock.now() == pytest.approx(3.0) and clock.stalls == 0

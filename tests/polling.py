@@ -1,4 +1,4 @@
-"""Bounded polling for the HIL suites: wait for a condition with a deadline, never a timing."""
+"""Bounded polling for the threaded tests: wait for a condition with a deadline, never a timing."""
 
 from __future__ import annotations
 
