@@ -2,7 +2,7 @@
 
 The decision layers can then be exercised where no CLIP weights exist. Per tile
 of the same grid the CLIP slicer cuts (``pipeline.grid_rows/cols/overlap`` and
-its resize rule, :class:`rover_fw.perception.slicer.Slicer`):
+its resize rule, :class:`hal.tiles.Slicer`):
 
 - navigability from depth and segmentation: ``d`` is the ``obstacle_percentile``
   of the depths of the tile's non-floor pixels (a tile with fewer than
@@ -30,17 +30,24 @@ import logging
 import math
 from collections import Counter
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
+from hal.perception import Embedded, Perception
+from hal.tiles import InputSpec, Slicer, tile_boxes, tile_std
 from hal.types import Frame
-from rover_fw.config.schema import RoverConfig
-from rover_fw.middleware.base import Embedded, Middleware
-from rover_fw.perception.result import Perception
-from rover_fw.perception.slicer import InputSpec, Slicer, tile_boxes, tile_std
 from sim_hal.camera import RenderedView, SimCamera
+from sim_hal.settings import SimSettings
 
 log = logging.getLogger(__name__)
+
+
+class PlaceMemory(Protocol):
+    """A familiarity memory (the application's familiarity middleware): scores and memorises."""
+
+    def score(self, frame: Embedded) -> np.ndarray: ...
+
 
 TARGET_SEEN_BASE = 0.3
 TARGET_UNSEEN = -0.5
@@ -66,7 +73,7 @@ class Oracle:
     def __init__(
         self,
         camera: SimCamera,
-        config: RoverConfig | None = None,
+        config: SimSettings | None = None,
         *,
         seed: int | None = None,
     ) -> None:
@@ -212,7 +219,7 @@ class Oracle:
         )
 
     def perceive(
-        self, frame: Frame | RenderedView, familiarity: Middleware | None = None
+        self, frame: Frame | RenderedView, familiarity: PlaceMemory | None = None
     ) -> Perception:
         """The oracle's :class:`Perception` of ``frame`` (``source="oracle"``).
 

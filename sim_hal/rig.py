@@ -1,8 +1,9 @@
 """The simulated rover: every device on the far side of its real wire, around one World.
 
 The firmware runs unchanged against it: its config's device strings are rewritten
-to point at the rig (``dronecan:virtual:CH``, ``mavlink:udpout:127.0.0.1:PORT``,
-``lds2d:LD06:/dev/pts/N``, ``sim:front``, clock ``sim``), and the real drivers
+(:meth:`SimRig.device_strings`) to point at the rig (``dronecan:virtual:CH``,
+``mavlink:udpout:127.0.0.1:PORT``, ``lds2d:LD06:/dev/pts/N``, ``sim:front``, clock
+``sim``), and the real drivers
 talk to a simulated ESC node on the CAN bus, a MAVLink vehicle on loopback UDP
 and a LiDAR writing its serial protocol into a pty. Only the camera is a HAL
 device, rendering the world directly.
@@ -17,46 +18,17 @@ from pathlib import Path
 from typing import Any
 
 from drivers.esc.can_link import bus_opener
-from rover_fw.config.schema import RoverConfig
-from rover_fw.middleware.familiarity import FamiliarityMiddleware, FamiliaritySettings
-from rover_fw.perception.result import Perception
-from rover_fw.runtime.report import MapLayer
-from sim_hal.camera import RenderedView, SimCamera
 from sim_hal.clock import SimClock
 from sim_hal.esc.dronecan_node import SimDroneCanEscNode
 from sim_hal.esc.node import SimEscNode, SimEscParams, rover_motor_rpm
 from sim_hal.esc.vesc_node import SimVescNode
-from sim_hal.fc.endpoint import SimFlightController
+from sim_hal.fc.vehicle import SimFlightController
 from sim_hal.lidar.emitter import PtyLidar
-from sim_hal.oracle import Oracle
+from sim_hal.settings import SimSettings
 from sim_hal.world.loop import SimLoop
 from sim_hal.world.world import World
 
 log = logging.getLogger(__name__)
-
-
-class OraclePerception:
-    """The oracle as a pipeline perception source (simulation only, always labelled)."""
-
-    label = "oracle"
-
-    def __init__(self, camera: SimCamera, config: RoverConfig) -> None:
-        self.oracle = Oracle(camera, config)
-        self.familiarity = FamiliarityMiddleware(
-            config.sim.oracle.descriptor_dim, FamiliaritySettings.from_config(config.familiarity)
-        )
-
-    def preprocess(self, frame: Any) -> RenderedView:
-        return self.oracle.view_of(frame)
-
-    def infer(self, view: RenderedView) -> RenderedView:
-        return view  # the renderer already did the "inference": segmentation and depth
-
-    def correlate(self, view: RenderedView) -> Perception:
-        return self.oracle.perceive(view, self.familiarity)
-
-    def reset_mission(self) -> None:
-        self.familiarity.reset()
 
 
 class SimRig:
@@ -64,7 +36,7 @@ class SimRig:
 
     def __init__(
         self,
-        config: RoverConfig,
+        config: SimSettings,
         map_path: str | Path,
         *,
         start: Sequence[float] | str | None = None,
@@ -115,18 +87,15 @@ class SimRig:
         self._opened.append(self.lidar)
 
     # -- what the firmware connects to -----------------------------------------------------
-    def firmware_config(self) -> RoverConfig:
-        """``config`` with every device string pointing at this rig."""
-        devices = self.config.devices.model_copy(
-            update={
-                "esc": f"{self.esc_scheme}:virtual:{self.can_channel}",
-                "fc": f"mavlink:udpout:127.0.0.1:{self.fc.port}",
-                "camera": "sim:front",
-                "lidar": f"lds2d:LD06:{self.lidar.port}",
-                "clock": "sim",
-            }
-        )
-        return self.config.model_copy(update={"devices": devices})
+    def device_strings(self) -> dict[str, str]:
+        """The ``devices`` section that points the firmware's real drivers at this rig."""
+        return {
+            "esc": f"{self.esc_scheme}:virtual:{self.can_channel}",
+            "fc": f"mavlink:udpout:127.0.0.1:{self.fc.port}",
+            "camera": "sim:front",
+            "lidar": f"lds2d:LD06:{self.lidar.port}",
+            "clock": "sim",
+        }
 
     def device_context(self) -> dict[str, Any]:
         """What the registry passes to the backends: the sim clock, and the world and loop
@@ -136,14 +105,6 @@ class SimRig:
     def truth(self) -> tuple[float, float, float]:
         pose = self.world.robot_pose()
         return pose.x, pose.y, pose.yaw
-
-    def map_layer(self) -> MapLayer:
-        grid = self.world.occupancy
-        return MapLayer(
-            grid.blocked(self.config.sim.unknown_cells),
-            grid.resolution,
-            (grid.origin[0], grid.origin[1]),
-        )
 
     # -- lifetime --------------------------------------------------------------------------
     def start(self) -> None:

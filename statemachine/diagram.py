@@ -3,7 +3,7 @@
 Edges are collapsed where the table says "from every moving state" (drawn from
 the ``moving`` cluster's border), "to the state it interrupted" (drawn to the
 cluster) or "from any state" (drawn from one ``any state`` node), so the picture
-stays readable; every transition of :data:`statemachine.spec.TRANSITIONS` is on it.
+stays readable; every transition of :data:`statemachine.table.TRANSITIONS` is on it.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import graphviz
 
-from statemachine.spec import IDLE, MOVING, STATES, TRANSITIONS, Transition
+from statemachine.table import IDLE, MOVING, STATES, TRANSITIONS, Transition
 
 #: The Debian/Ubuntu package that provides ``dot``.
 GRAPHVIZ_PACKAGE = "graphviz"
@@ -89,7 +89,7 @@ def build_graph() -> graphviz.Digraph:
             "compound": "true",
             "rankdir": "TB",
             "fontname": "Helvetica",
-            "label": "rover-fw mission state machine (statemachine/spec.py)",
+            "label": "rover-fw mission state machine (statemachine/table.py)",
             "labelloc": "b",
             "nodesep": "0.6",
             "ranksep": "0.7",

@@ -1,4 +1,4 @@
-"""The running mission machine: the table of :mod:`statemachine.spec` on ``transitions``.
+"""The running mission machine: the table of :mod:`statemachine.table` on ``transitions``.
 
 ``fire`` is the only way a trigger reaches the machine. A trigger that is not
 allowed in the current state, or whose guard says no, is refused: logged,
@@ -16,7 +16,7 @@ from typing import Any
 
 from transitions import EventData, Machine, MachineError
 
-from statemachine.spec import IDLE, STATES, TRANSITIONS, callback_names
+from statemachine.table import IDLE, STATES, TRANSITIONS, callback_names
 
 log = logging.getLogger(__name__)
 # transitions logs every callback at INFO; the records below are the mission's log instead

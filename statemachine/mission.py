@@ -21,21 +21,18 @@ from dataclasses import replace
 from transitions import EventData
 
 from hal.interfaces import Clock, DeviceHealth
+from hal.kinematics import Drive
+from hal.perception import Perception
 from hal.types import Attitude, MotionCommand, Pose
-from rover_fw.config.schema import RoverConfig
-from rover_fw.decision.ablation import fix_familiarity
-from rover_fw.decision.backup import BackUp, away_from
-from rover_fw.decision.heading import HeadingHold
-from rover_fw.decision.kinematics import Drive
-from rover_fw.decision.limiter import CommandLimiter
-from rover_fw.decision.look_around import LookAroundResult, LookAroundScan
-from rover_fw.decision.mixer import MotionMixer
-from rover_fw.decision.target_lock import TargetLockBehaviour, TargetSighting
-from rover_fw.decision.trap import TrapDetector
-from rover_fw.decision.validate import attitude_problem, perception_problem, pose_problem
-from rover_fw.perception.result import Perception
+from statemachine.ablation import fix_familiarity
+from statemachine.backup import BackUp, away_from
+from statemachine.heading import HeadingHold
+from statemachine.limiter import CommandLimiter
+from statemachine.look_around import LookAroundResult, LookAroundScan
 from statemachine.machine import MissionMachine, Refusal, TransitionRecord
-from statemachine.spec import (
+from statemachine.mixer import MotionMixer
+from statemachine.settings import MissionConfig
+from statemachine.table import (
     DONE,
     FAILED,
     HALTED,
@@ -46,6 +43,9 @@ from statemachine.spec import (
     NAVIGATE,
     TARGET_LOCK,
 )
+from statemachine.target_lock import TargetLockBehaviour, TargetSighting
+from statemachine.trap import TrapDetector
+from statemachine.validate import attitude_problem, perception_problem, pose_problem
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +58,7 @@ class Mission:
 
     def __init__(
         self,
-        config: RoverConfig,
+        config: MissionConfig,
         clock: Clock | None = None,
         listener: Callable[[TransitionRecord], None] | None = None,
         on_look_around: Callable[[LookAroundResult], None] | None = None,

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -15,6 +16,18 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"shared test data not found at {SHARED_DATA} (only present in the workplace)")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def shared_maps(shared_data: Path) -> list[Path]:
+    """The map_server YAMLs of the shared data: the PERC folder also holds the upstream
+    manifest of named points and the upstream world.yaml, whose image is not there."""
+    found = []
+    for path in sorted((shared_data / "maps").rglob("*.yaml")):
+        meta = yaml.safe_load(path.read_text()) or {}
+        if "image" in meta and (path.parent / meta["image"]).exists():
+            found.append(path)
+    return found
 
 
 @pytest.fixture(scope="session")

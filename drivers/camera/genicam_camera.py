@@ -18,7 +18,7 @@ from drivers.camera.grabber import CameraOpenError, Grab, GrabbingCamera
 from drivers.camera.pixels import PixelFormatError, to_image
 from hal.devicestring import DeviceSpec
 from hal.interfaces import Clock
-from rover_fw.config.schema import CameraSettings, RoverConfig
+from hal.settings import CameraSettings, DeviceSettings
 
 _FETCH_TIMEOUT_S = 1.0
 
@@ -45,7 +45,7 @@ class GenicamCamera(GrabbingCamera):
     def from_spec(
         cls,
         spec: DeviceSpec,
-        config: RoverConfig | None = None,
+        config: DeviceSettings | None = None,
         clock: Clock | None = None,
         **_: object,
     ) -> GenicamCamera:
@@ -53,7 +53,7 @@ class GenicamCamera(GrabbingCamera):
             str(spec.args["producer"]),
             spec.option("serial"),
             spec.option("pixel_format"),
-            (config or RoverConfig()).camera,
+            (config or DeviceSettings()).camera,
             clock,
         )
 

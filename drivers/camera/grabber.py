@@ -16,8 +16,8 @@ import numpy as np
 
 from drivers.clock import SystemClock
 from hal.interfaces import Camera, Clock
+from hal.settings import CameraSettings
 from hal.types import ColorOrder, Frame
-from rover_fw.config.schema import CameraSettings
 
 _IDLE_S = 0.01
 _REOPEN_PAUSE_S = 0.5

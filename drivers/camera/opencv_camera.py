@@ -18,8 +18,8 @@ import numpy as np
 from drivers.camera.grabber import CameraOpenError, Grab, GrabbingCamera
 from hal.devicestring import DeviceSpec
 from hal.interfaces import Clock
+from hal.settings import CameraSettings, DeviceSettings
 from hal.types import ColorOrder
-from rover_fw.config.schema import CameraSettings, RoverConfig
 
 APIS = ("device", "gstreamer", "file")
 
@@ -51,11 +51,11 @@ class OpenCvCamera(GrabbingCamera):
     def from_spec(
         cls,
         spec: DeviceSpec,
-        config: RoverConfig | None = None,
+        config: DeviceSettings | None = None,
         clock: Clock | None = None,
         **_: object,
     ) -> OpenCvCamera:
-        settings = (config or RoverConfig()).camera
+        settings = (config or DeviceSettings()).camera
         return cls(spec.args["source"], str(spec.args["api"]), settings, clock)
 
     def _open(self) -> None:

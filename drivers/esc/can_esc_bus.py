@@ -21,8 +21,8 @@ from abc import abstractmethod
 from drivers.clock import SystemClock
 from drivers.esc.can_link import CanLink
 from hal.interfaces import Clock, EscBus
+from hal.settings import Esc, Geometry
 from hal.types import WHEEL_NAMES, EscTelemetry, WheelCommand
-from rover_fw.config.schema import Esc, Geometry
 
 log = logging.getLogger(__name__)
 

@@ -22,8 +22,8 @@ from drivers.esc.dronecan_link import LinkDriver
 from drivers.esc.link_from_spec import check_options, link_from_spec
 from hal.devicestring import DeviceSpec, DeviceStringError
 from hal.interfaces import Clock
+from hal.settings import DeviceSettings, Esc, Geometry
 from hal.types import EscTelemetry
-from rover_fw.config.schema import Esc, Geometry, RoverConfig
 
 RAW_COMMAND_MAX = 8191
 #: RawCommand holds at most 20 ESC slots (DSDL ``int14[<=20] cmd``).
@@ -87,12 +87,12 @@ class DroneCanEscBus(CanEscBus):
     def from_spec(
         cls,
         spec: DeviceSpec,
-        config: RoverConfig | None = None,
+        config: DeviceSettings | None = None,
         clock: Clock | None = None,
         **_: object,
     ) -> DroneCanEscBus:
         """``dronecan:{socketcan|virtual|udp_multicast}:CHANNEL[?node_id=N&port=P]``."""
-        config = config if config is not None else RoverConfig()
+        config = config if config is not None else DeviceSettings()
         check_options(spec, ("node_id",))
         node_id = spec.int_option("node_id", config.esc.node_id)
         if not 1 <= node_id <= 127:

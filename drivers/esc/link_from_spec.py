@@ -7,7 +7,7 @@ from collections.abc import Iterable
 from drivers.esc.can_link import BusOpener, CanLink, bus_opener
 from hal.devicestring import DeviceSpec, DeviceStringError
 from hal.interfaces import DeviceHealth
-from rover_fw.config.schema import Esc
+from hal.settings import Esc
 
 #: Options every CAN ESC string accepts, besides the backend's own.
 COMMON_OPTIONS = ("port",)

@@ -23,8 +23,8 @@ from drivers.esc.can_link import CanLink
 from drivers.esc.link_from_spec import check_options, link_from_spec
 from hal.devicestring import DeviceSpec, DeviceStringError
 from hal.interfaces import Clock
+from hal.settings import DeviceSettings, Esc, Geometry
 from hal.types import EscTelemetry
-from rover_fw.config.schema import Esc, Geometry, RoverConfig
 
 #: Frames decoded per service call before the command tick gets its turn.
 RX_BUDGET = 64
@@ -86,12 +86,12 @@ class VescEscBus(CanEscBus):
     def from_spec(
         cls,
         spec: DeviceSpec,
-        config: RoverConfig | None = None,
+        config: DeviceSettings | None = None,
         clock: Clock | None = None,
         **_: object,
     ) -> VescEscBus:
         """``vesc:{socketcan|virtual|udp_multicast}:CHANNEL[?ids=1,2,3,4&port=P]``."""
-        config = config if config is not None else RoverConfig()
+        config = config if config is not None else DeviceSettings()
         check_options(spec, ("ids",))
         ids = parse_ids(spec, config.esc.wheel_ids)
         link = link_from_spec(spec, config.esc, "vesc-esc")

@@ -11,8 +11,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from drivers.fc.handler import MavlinkMessageHandler
 from drivers.fc.mavlink2 import mavutil
+from drivers.fc.mavlink_decoder import MavlinkMessageHandler
 from hal.interfaces import DeviceHealth
 
 

@@ -20,12 +20,12 @@ from typing import Any
 
 from drivers.clock import SystemClock
 from drivers.fc.connection import open_connection
-from drivers.fc.handler import MavlinkMessageHandler
 from drivers.fc.mavlink2 import dialect
+from drivers.fc.mavlink_decoder import MavlinkMessageHandler
 from hal.devicestring import DeviceSpec
 from hal.interfaces import Clock, FlightController
+from hal.settings import DeviceSettings, Fc
 from hal.types import Attitude, ImuSample
-from rover_fw.config.schema import Fc, RoverConfig
 
 _POLL_S = 0.05  # longest wait for bytes before the periodic work runs again
 _DRAIN_LIMIT = 200  # messages handled per wake-up before the periodic work runs
@@ -83,11 +83,11 @@ class MavlinkFlightController(FlightController):
     def from_spec(
         cls,
         spec: DeviceSpec,
-        config: RoverConfig | None = None,
+        config: DeviceSettings | None = None,
         clock: Clock | None = None,
         **_: object,
     ) -> MavlinkFlightController:
-        return cls(dict(spec.args), (config or RoverConfig()).fc, clock)
+        return cls(dict(spec.args), (config or DeviceSettings()).fc, clock)
 
     # -- FlightController ------------------------------------------------------
     def attitude(self) -> Attitude | None:

@@ -30,8 +30,8 @@ from drivers.lidar.framing import Ld06Framer, RplidarFramer
 from drivers.lidar.revolution import RevolutionAssembler
 from hal.devicestring import DeviceSpec
 from hal.interfaces import Clock, Lidar
+from hal.settings import DeviceSettings, LidarSettings
 from hal.types import LaserScan
-from rover_fw.config.schema import LidarSettings, RoverConfig
 
 _READ_TIMEOUT_S = 0.05
 
@@ -109,7 +109,7 @@ class Lds2dLidar(Lidar):
     def from_spec(
         cls,
         spec: DeviceSpec,
-        config: RoverConfig | None = None,
+        config: DeviceSettings | None = None,
         clock: Clock | None = None,
         **_: object,
     ) -> Lds2dLidar:
@@ -118,7 +118,7 @@ class Lds2dLidar(Lidar):
             str(spec.args["model"]),
             str(spec.args["port"]),
             int(baud) if baud is not None else None,
-            (config or RoverConfig()).lidar,
+            (config or DeviceSettings()).lidar,
             clock,
         )
 

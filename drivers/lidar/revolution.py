@@ -15,8 +15,8 @@ import numpy as np
 
 from drivers.lidar.framing import Sample
 from hal.interfaces import DeviceHealth
+from hal.settings import LidarSettings
 from hal.types import LaserScan
-from rover_fw.config.schema import LidarSettings
 
 
 class RevolutionAssembler:

@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _replay(args: argparse.Namespace) -> int:
     from rover_fw.perception.encoders.base import EncoderError
     from rover_fw.runtime.launch import build_clip
-    from rover_fw.runtime.recording import RecordingError
+    from rover_fw.runtime.recording_reader import RecordingError
     from rover_fw.runtime.replay import recorded_config, replay, write_replay_report
 
     path = Path(args.recording)

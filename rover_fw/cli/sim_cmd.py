@@ -94,9 +94,12 @@ def _sim(args: argparse.Namespace) -> int:
     config = load_mission_config(args, overrides)
     if config is None:
         return 2
+    from rover_fw.perception.oracle_source import OraclePerception
     from rover_fw.runtime.devices import DeviceSet
     from rover_fw.runtime.launch import PerceptionUnavailableError, run_mission, try_clip
-    from sim_hal.rig import OraclePerception, SimRig
+    from rover_fw.runtime.report import MapLayer
+    from sim_hal.oracle import Oracle
+    from sim_hal.rig import SimRig
     from sim_hal.world.occupancy import MapError
 
     try:
@@ -111,11 +114,12 @@ def _sim(args: argparse.Namespace) -> int:
         return 2
     folder = out_dir(args, Path(args.map).stem + "-sim")
     try:
-        fw_config = rig.firmware_config()
+        fw_config = config.with_devices(rig.device_strings())
         rig.start()
         devices = DeviceSet.from_config(fw_config, **rig.device_context())
         try:
             target = rig.world.target
+            grid = rig.world.occupancy
 
             def annotate(summary) -> None:
                 summary.contacts = rig.world.contact_count
@@ -134,9 +138,17 @@ def _sim(args: argparse.Namespace) -> int:
                 out_dir=folder,
                 timeout_s=args.timeout or config.limits.time_limit_s,
                 perception=choice,
-                oracle=lambda d: OraclePerception(d.camera, fw_config),
+                oracle=lambda d: OraclePerception(
+                    Oracle(d.camera, fw_config),
+                    fw_config.sim.oracle.descriptor_dim,
+                    fw_config.familiarity,
+                ),
                 truth=rig.truth,
-                layer=rig.map_layer(),
+                layer=MapLayer(
+                    grid.blocked(config.sim.unknown_cells),
+                    grid.resolution,
+                    (grid.origin[0], grid.origin[1]),
+                ),
                 gcs=not args.no_gcs,
                 annotate=annotate,
             )

@@ -10,7 +10,7 @@ import tty
 
 from rich.console import Console
 
-from rover_fw.runtime.gcs.endpoint import SYNTAX, EndpointError, parse_endpoint
+from rover_fw.config.gcs_endpoint import SYNTAX, EndpointError, parse_endpoint
 from rover_fw.runtime.gcs.signing import SigningKeyError, load_key
 from rover_fw.teleop.drive import DEFAULT_SPEED, HELP, SPEED_STEPS
 

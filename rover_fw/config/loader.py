@@ -7,8 +7,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from hal.yamlio import YamlDocument, YamlError, load_yaml_file, load_yaml_text
 from rover_fw.config.schema import RoverConfig
-from rover_fw.yamlio import YamlDocument, YamlError, load_yaml_file, load_yaml_text
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
 

@@ -2,42 +2,16 @@
 
 A middleware maps the N tile embeddings of one frame (plus the tiles' pixel std
 and the frame's time) to one rows x cols score grid, in the tile order of
-:class:`rover_fw.perception.slicer.Slicer` (row 0 near, column 0 left).
+:class:`hal.tiles.Slicer` (row 0 near, column 0 left).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Embedded:
-    """One frame after inference: unit embeddings and per-tile std."""
-
-    embeddings: np.ndarray  # N x D float32 unit vectors
-    std: np.ndarray  # N pixel std (0..255)
-    rows: int
-    cols: int
-    stamp: float
-    seq: int = 0
-
-    def __post_init__(self) -> None:
-        n = self.rows * self.cols
-        if self.embeddings.ndim != 2 or self.embeddings.shape[0] != n:
-            raise ValueError(
-                f"embeddings must be {n} x D for a {self.rows}x{self.cols} grid, "
-                f"got {self.embeddings.shape}"
-            )
-        if self.std.shape != (n,):
-            raise ValueError(f"std must have {n} entries, got shape {self.std.shape}")
-
-    def grid(self, values: np.ndarray) -> np.ndarray:
-        """N per-tile values as the rows x cols float32 grid."""
-        return np.asarray(values, dtype=np.float32).reshape(self.rows, self.cols)
-
+from hal.perception import Embedded
 
 #: rows of the right-hand matrix per product in :func:`cosines`
 COSINE_BLOCK = 64

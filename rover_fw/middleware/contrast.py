@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import logsumexp
 
-from rover_fw.middleware.base import Embedded, Middleware, cosines
+from hal.perception import Embedded
+from rover_fw.middleware.base import Middleware, cosines
 from rover_fw.middleware.prompts import PromptDatabase
 from rover_fw.perception.encoders.base import Encoder
 from rover_fw.perception.text_cache import TextEmbeddingCache

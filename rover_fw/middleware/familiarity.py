@@ -31,8 +31,9 @@ from typing import Literal
 
 import numpy as np
 
+from hal.perception import Embedded
 from rover_fw.config.schema import Familiarity
-from rover_fw.middleware.base import Embedded, Middleware, cosines
+from rover_fw.middleware.base import Middleware, cosines
 
 MergeStrategy = Literal["count", "rolling"]
 FORMAT = 1

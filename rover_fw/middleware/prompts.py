@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rover_fw.yamlio import YamlDocument, YamlError, load_yaml_file, load_yaml_text
+from hal.yamlio import YamlDocument, YamlError, load_yaml_file, load_yaml_text
 
 BUILTIN_DIR = Path(__file__).resolve().parents[1] / "prompts"
 LEVELS = {"[": "desc", "(": "state", "{": "object"}

@@ -23,9 +23,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from hal.interfaces import DeviceHealth
+from hal.kinematics import Drive
+from hal.settings import Geometry
 from hal.types import Attitude, EscTelemetry, Pose
-from rover_fw.config.schema import Geometry, OdometrySettings, RoverConfig
-from rover_fw.decision.kinematics import Drive
+from rover_fw.config.schema import OdometrySettings, RoverConfig
 from rover_fw.odometry.ekf import VX, VY, WZ, YAW, PlanarEkf, X, Y
 
 _LATERAL_FLOOR_STD = 0.01  # m/s: how firmly a differential base's vy stays zero

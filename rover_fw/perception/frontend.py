@@ -14,15 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
+from hal.perception import Embedded, Perception
+from hal.tiles import Slicer, Tiles
 from hal.types import Frame
 from rover_fw.config.schema import RoverConfig
-from rover_fw.middleware.base import Embedded
 from rover_fw.middleware.contrast import ContrastMiddleware
 from rover_fw.middleware.familiarity import FamiliarityMiddleware, FamiliaritySettings
 from rover_fw.middleware.prompts import PromptDatabase, load_database, target_database
 from rover_fw.perception.encoders import Encoder, build_encoder
-from rover_fw.perception.result import Perception
-from rover_fw.perception.slicer import Slicer, Tiles
 from rover_fw.perception.text_cache import TextEmbeddingCache
 
 log = logging.getLogger(__name__)

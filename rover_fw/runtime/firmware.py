@@ -29,11 +29,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from hal.perception import Perception
 from hal.types import Attitude, Frame, MotionCommand, Pose, WheelCommand
 from rover_fw.config.schema import RoverConfig
-from rover_fw.decision.look_around import LookAroundResult
 from rover_fw.odometry import Odometry
-from rover_fw.perception.result import Perception
 from rover_fw.runtime.devices import DeviceSet
 from rover_fw.runtime.gcs.link import GcsCallbacks, GcsLink
 from rover_fw.runtime.gcs.modes import GcsMode
@@ -44,6 +43,7 @@ from rover_fw.runtime.report import MapLayer, MissionSummary, path_length, write
 from rover_fw.runtime.supervisor import Supervisor
 from rover_fw.runtime.trips import SupervisorEvent
 from statemachine import Mission
+from statemachine.look_around import LookAroundResult
 from statemachine.machine import TransitionRecord
 
 log = logging.getLogger(__name__)
@@ -358,7 +358,7 @@ class Firmware:
         self, folder: Path, layer: MapLayer | None = None, summary: MissionSummary | None = None
     ) -> Path:
         """Write the report folder, with one polar plot per look-around."""
-        from rover_fw.decision.look_around_plot import plot_look_around
+        from rover_fw.runtime.look_around_plot import plot_look_around
 
         summary = summary or self.summary()
         folder.mkdir(parents=True, exist_ok=True)

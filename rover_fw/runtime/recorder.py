@@ -7,7 +7,7 @@ full, or too many camera frames are waiting, the item is dropped and counted. On
 writer thread encodes (JPEG, JSON) and writes. Chunks are small and closed at least
 every ``recorder.flush_interval_s`` (then flushed, and fsynced when configured), so
 a killed process loses only the last interval; the file then has no footer, which
-:func:`rover_fw.runtime.recording.read_recording` reads in stream mode.
+:func:`rover_fw.runtime.recording_reader.read_recording` reads in stream mode.
 
 Channels use JSON message encoding with the Foxglove well-known schemas where one
 exists (camera: ``foxglove.CompressedImage``, LiDAR: ``foxglove.LaserScan``, odometry:
@@ -36,13 +36,13 @@ from typing import IO, Any
 from mcap.writer import CompressionType, Writer
 
 from hal.interfaces import Clock, DeviceHealth
+from hal.perception import Perception
 from hal.types import Frame, LaserScan, MotionCommand, Pose, WheelCommand
 from rover_fw import __version__
 from rover_fw.config.schema import Recorder as RecorderSettings
 from rover_fw.config.schema import RoverConfig
-from rover_fw.perception.result import Perception
-from rover_fw.runtime.schemas import BY_TYPE, CODECS, EncodeOptions, StateTransition
-from rover_fw.runtime.schemas.codec import CAMERA, DERIVED, dumps
+from rover_fw.runtime.channels import BY_TYPE, CODECS, EncodeOptions, StateTransition
+from rover_fw.runtime.channels.codec import CAMERA, DERIVED, dumps
 from rover_fw.runtime.trips import SupervisorEvent
 
 log = logging.getLogger(__name__)

@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from hal.perception import Perception
 from hal.types import Attitude, Frame, MotionCommand, Pose
 from rover_fw.config.schema import RoverConfig
-from rover_fw.perception.result import Perception
+from rover_fw.runtime.channels import RunMetadata
+from rover_fw.runtime.channels.records import StateTransition
 from rover_fw.runtime.firmware import PerceptionSource
-from rover_fw.runtime.recording import Recording
-from rover_fw.runtime.schemas import RunMetadata
-from rover_fw.runtime.schemas.records import StateTransition
+from rover_fw.runtime.recording_reader import Recording
 from statemachine import Mission
 
 #: a command differs when its velocity differs by this much (m/s) or its yaw rate (rad/s)

@@ -8,7 +8,7 @@ the tick that sees its cause: the scan read at the start of a tick gates the
 command sent at its end.
 
 Input: :meth:`Supervisor.submit` takes a :class:`~hal.types.MotionCommand` (the
-normal path: converted here with :class:`~rover_fw.decision.kinematics.Drive` and
+normal path: converted here with :class:`~hal.kinematics.Drive` and
 the uniform throttle cap) or a :class:`~hal.types.WheelCommand` (teleop, raw
 tests: capped uniformly here). Either way the checks see the body motion the
 *capped wheel throttles* produce (forward kinematics), so the kill-switch judges
@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 
 from hal.interfaces import Clock, DeviceHealth, EscBus, FlightController, Lidar
+from hal.kinematics import Drive
 from hal.types import LaserScan, MotionCommand, Pose, WheelCommand
 from rover_fw.config.schema import RoverConfig
-from rover_fw.decision.kinematics import Drive
 from rover_fw.runtime.failsafes import (
     BodyMotion,
     CommandWatchdog,

@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from hal.interfaces import DeviceHealth
 from hal.types import WHEEL_NAMES
-from rover_fw.runtime.gcs.endpoint import parse_endpoint
+from rover_fw.config.gcs_endpoint import parse_endpoint
 from rover_fw.runtime.gcs.manual import AXIS_UNUSED
 from rover_fw.runtime.gcs.messages import OBSTACLE_NAME, RPM_NAMES
 from rover_fw.runtime.gcs.modes import CUSTOM_MODE_OF_REQUEST, GcsMode, state_name

@@ -26,9 +26,10 @@ import numpy as np
 from drivers.clock import SystemClock
 from drivers.esc.can_link import BusOpener, CanLink
 from hal.interfaces import Clock, DeviceHealth
-from rover_fw.config.schema import Esc, RoverConfig
+from hal.settings import Esc
 from sim_hal.esc.faults import FrameLoss, lossy_opener
 from sim_hal.esc.motor import Motor, MotorParams, MotorState
+from sim_hal.settings import SimSettings
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +55,7 @@ class SimEscParams:
                 raise ValueError(f"SimEscParams.{name} must be > 0, got {getattr(self, name)}")
 
     @classmethod
-    def from_config(cls, config: RoverConfig, **overrides: Any) -> SimEscParams:
+    def from_config(cls, config: SimSettings, **overrides: Any) -> SimEscParams:
         """Ids and max rpm from the rover config, the rest from ``overrides``."""
         motor = overrides.pop("motor", None) or MotorParams(
             max_motor_rpm=config.geometry.max_motor_rpm

@@ -26,7 +26,7 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 
-from rover_fw.yamlio import YamlDocument, YamlError, load_yaml_file
+from hal.yamlio import YamlDocument, YamlError, load_yaml_file
 
 FREE = 0
 OCCUPIED = 1

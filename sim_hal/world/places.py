@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from rover_fw.yamlio import YamlError, load_yaml_file
+from hal.yamlio import YamlError, load_yaml_file
 from sim_hal.world.occupancy import MapError, OccupancyMap
 
 COMPUTED = ("clearest", "farthest", "random")

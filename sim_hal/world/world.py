@@ -21,7 +21,7 @@ from typing import Self
 import numpy as np
 
 from hal.types import Attitude, ImuSample, Pose
-from rover_fw.config.schema import RoverConfig
+from sim_hal.settings import SimSettings
 from sim_hal.world.engine import Backend, CameraImage, Engine
 from sim_hal.world.occupancy import OccupancyMap, downsample_factor, load_map
 from sim_hal.world.places import COMPUTED, FreeSpace, Place, load_places
@@ -39,12 +39,12 @@ class World:
     def __init__(
         self,
         occupancy: OccupancyMap,
-        config: RoverConfig | None = None,
+        config: SimSettings | None = None,
         *,
         places: dict[str, Place] | None = None,
         backend: Backend | None = None,
     ) -> None:
-        self.config = config or RoverConfig()
+        self.config = config or SimSettings()
         sim = self.config.sim
         self.occupancy = occupancy
         grid = occupancy.downsampled(downsample_factor(occupancy.resolution, sim.wall_cell_m))
@@ -92,7 +92,7 @@ class World:
 
     @classmethod
     def from_map(
-        cls, path: str | Path, config: RoverConfig | None = None, *, backend: Backend | None = None
+        cls, path: str | Path, config: SimSettings | None = None, *, backend: Backend | None = None
     ) -> World:
         """A world from a map_server YAML, with the places of ``<stem>.places.yaml`` beside it."""
         return cls(load_map(path), config, places=load_places(path), backend=backend)
@@ -101,7 +101,7 @@ class World:
     def open_floor(
         cls,
         size_m: tuple[float, float] = (12.0, 12.0),
-        config: RoverConfig | None = None,
+        config: SimSettings | None = None,
         *,
         backend: Backend | None = None,
     ) -> World:
@@ -297,7 +297,7 @@ class World:
     def step_wheels(self, dt: float, rim_speeds: Sequence[float]) -> Motion:
         """Advance with four wheel rim speeds (m/s, WHEEL_NAMES order) through the drive's
         kinematics, so a differential base cannot slide sideways."""
-        from rover_fw.decision.kinematics import Kinematics
+        from hal.kinematics import Kinematics
 
         rims = np.asarray(rim_speeds, dtype=float)
         if rims.shape != (4,) or not np.all(np.isfinite(rims)):
@@ -307,7 +307,7 @@ class World:
 
     def step_motor_rpm(self, dt: float, rpm: Sequence[float]) -> Motion:
         """Advance with four motor rpm, rover-forward sign (``sim_hal.esc`` ``rover_motor_rpm``)."""
-        from rover_fw.decision.kinematics import Drive
+        from hal.kinematics import Drive
 
         rims = Drive(self.config.geometry).motor_rpm_to_rim(np.asarray(rpm, dtype=float))
         return self.step_wheels(dt, rims)

@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hal.perception import Embedded
+from hal.tiles import Slicer
 from hal.types import Frame
-from rover_fw.middleware.base import Embedded
 from rover_fw.middleware.contrast import ContrastMiddleware
 from rover_fw.middleware.familiarity import FamiliarityMiddleware, FamiliaritySettings
 from rover_fw.middleware.prompts import load_database, target_database
 from rover_fw.perception.encoders.ort_backend import OrtEncoder
-from rover_fw.perception.slicer import Slicer
 from rover_fw.perception.text_cache import TextEmbeddingCache
 
 pytest.importorskip("open_clip")

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from drivers.camera.pixels import to_image
-from drivers.fc.handler import MavlinkMessageHandler
 from drivers.fc.mavlink2 import dialect
+from drivers.fc.mavlink_decoder import MavlinkMessageHandler
 from drivers.lidar.framing import Ld06Framer, RplidarFramer
 from hal.interfaces import DeviceHealth
+from hal.settings import Geometry
 from hal.types import Attitude, EscTelemetry
-from rover_fw.config.schema import Geometry
 from rover_fw.odometry import Odometry
 from sim_hal.lidar import encode_ld06_packet, encode_rplidar_node, rplidar_scan_descriptor
 

@@ -14,9 +14,9 @@ import cv2
 import numpy as np
 import pytest
 
+from hal.perception import Perception
 from rover_fw.cli import main
-from rover_fw.perception.result import Perception
-from rover_fw.runtime.recording import Recording
+from rover_fw.runtime.recording_reader import Recording
 
 pytestmark = pytest.mark.slow
 
@@ -40,7 +40,7 @@ def test_run_command_drives_real_drivers_with_clip(
     rig = SimRig(RoverConfig(), bundled_map, target_at=None)
     try:
         rig.start()
-        sim_devices = rig.firmware_config().devices
+        sim_devices = RoverConfig().with_devices(rig.device_strings()).devices
         video = _video(tmp_path / "corridor.avi")
         config = tmp_path / "rover.yaml"
         config.write_text(

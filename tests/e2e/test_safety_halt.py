@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.perception import Perception
 from hal.types import Frame, MotionCommand
 from rover_fw.config.schema import RoverConfig
-from rover_fw.perception.result import Perception
 from rover_fw.runtime.devices import DeviceSet
 from rover_fw.runtime.firmware import Firmware
 from rover_fw.runtime.trips import SupervisorEvent
@@ -86,7 +86,7 @@ def test_no_nonzero_command_on_the_bus_while_the_lidar_halt_holds(bundled_map: P
 
     rig.esc.on_command = on_command
 
-    fw_config = rig.firmware_config()
+    fw_config = config.with_devices(rig.device_strings())
     rig.start()
     devices = DeviceSet.from_config(fw_config, **rig.device_context())
     fw = Firmware(fw_config, devices, AllFree(), target="nothing", gcs=False)

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from rover_fw.runtime.recording import Recording
-from rover_fw.runtime.schemas.records import StateTransition
+from rover_fw.runtime.channels.records import StateTransition
+from rover_fw.runtime.recording_reader import Recording
 
 pytestmark = pytest.mark.slow
 

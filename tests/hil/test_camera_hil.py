@@ -18,8 +18,9 @@ from polling import wait_until
 from drivers.camera.grabber import CameraOpenError
 from drivers.camera.opencv_camera import OpenCvCamera
 from hal.registry import build_device
+from hal.settings import CameraSettings
 from hal.types import ColorOrder, Frame
-from rover_fw.config.schema import CameraSettings, RoverConfig
+from rover_fw.config.schema import RoverConfig
 
 FRAMES = 6
 STEP = 40  # green level per frame index; MJPG keeps it within a few levels

@@ -24,8 +24,8 @@ from drivers.esc.vesc_bus import VescEscBus
 from hal.interfaces import DeviceHealth
 from hal.types import WheelCommand
 from rover_fw.config.schema import RoverConfig
-from sim_hal.esc.bench import UDP_GROUP, wait_until
 from sim_hal.esc.netns import NetNamespace
+from tests.support.esc_bench import UDP_GROUP, wait_until
 
 PORT = 43150
 THROTTLE = (0.1, 0.1, 0.1, 0.1)

@@ -16,7 +16,14 @@ import pytest
 
 from rover_fw.config.schema import RoverConfig
 from sim_hal.esc import MotorParams, SimEscParams, rover_motor_rpm
-from sim_hal.esc.bench import BACKENDS, EscBench, Protocol, Wires, WireUnavailableError, wait_until
+from tests.support.esc_bench import (
+    BACKENDS,
+    EscBench,
+    Protocol,
+    Wires,
+    WireUnavailableError,
+    wait_until,
+)
 
 PROTOCOLS: tuple[Protocol, ...] = ("dronecan", "vesc")
 THROTTLE = (0.1, 0.2, -0.1, 0.05)

@@ -24,7 +24,7 @@ from drivers.esc.can_link import bus_opener
 from drivers.esc.candump import read_candump
 from rover_fw.config.schema import RoverConfig
 from sim_hal.esc import MotorParams, SimEscParams
-from sim_hal.esc.bench import EscBench, Protocol, wait_until
+from tests.support.esc_bench import EscBench, Protocol, wait_until
 
 THROTTLE = (0.1, 0.1, 0.1, 0.1)
 LOG = "can/open3e_viessmann_candump.log"

@@ -11,9 +11,9 @@ from drivers.esc.can_link import bus_opener
 from rover_fw.config.schema import RoverConfig
 from sim_hal.esc import MotorParams, SimEscParams, rover_motor_rpm
 from sim_hal.esc.__main__ import main as node_cli
-from sim_hal.esc.bench import EscBench, wait_until
 from sim_hal.esc.motor import Motor
 from sim_hal.esc.netns import isolated_network
+from tests.support.esc_bench import EscBench, wait_until
 
 
 def _motor(seed: int = 0, **params: float) -> Motor:

@@ -17,7 +17,8 @@ from drivers.clock import SystemClock
 from drivers.fc.mavlink2 import dialect
 from drivers.fc.mavlink_fc import MavlinkFlightController
 from hal.registry import build_device
-from rover_fw.config.schema import Fc, RoverConfig
+from hal.settings import Fc
+from rover_fw.config.schema import RoverConfig
 from sim_hal.fc import FcNoise, SimFlightController, constant_turn
 
 CLOCK = SystemClock()

@@ -16,8 +16,9 @@ from polling import wait_until
 
 from drivers.lidar.lds2d_lidar import Lds2dLidar, LidarModelError
 from hal.registry import build_device
+from hal.settings import LidarSettings
 from hal.types import LaserScan
-from rover_fw.config.schema import LidarSettings, RoverConfig
+from rover_fw.config.schema import RoverConfig
 from sim_hal.lidar import PtyLidar
 
 SETTINGS = LidarSettings(min_range_m=0.05, max_range_m=12.0, restart_after_s=0.4)

@@ -7,12 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from hal.perception import Perception
 from hal.types import Attitude, MotionCommand, Pose, wrap_angle
-from rover_fw.config.schema import RoverConfig, Trap
-from rover_fw.decision.backup import BackUp, away_from
-from rover_fw.perception.result import Perception
+from rover_fw.config.schema import RoverConfig
+from statemachine.backup import BackUp, away_from
 from statemachine.mission import Mission
-from statemachine.spec import HALTED, LOOK_AROUND, NAVIGATE, TRAPPED
+from statemachine.settings import Trap
+from statemachine.table import HALTED, LOOK_AROUND, NAVIGATE, TRAPPED
 
 
 def test_away_from_reverses_the_blocked_translation() -> None:

@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.tiles import Slicer
 from rover_fw.cli import main
 from rover_fw.config import load_config_text
 from rover_fw.middleware.prompts import load_database
 from rover_fw.perception.encoders import EncoderError, WeightsError, build_encoder
 from rover_fw.perception.encoders.ort_backend import OrtEncoder, pick_providers
-from rover_fw.perception.slicer import Slicer
 
 torch = pytest.importorskip("torch")
 open_clip = pytest.importorskip("open_clip")

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.tiles import InputSpec
 from rover_fw.perception.encoders.base import Encoder, ModelInfo, unit_rows
-from rover_fw.perception.slicer import InputSpec
 from rover_fw.perception.text_cache import TextEmbeddingCache
 
 

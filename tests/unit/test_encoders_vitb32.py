@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.tiles import Slicer
 from hal.types import Frame
 from rover_fw.middleware.prompts import load_database
 from rover_fw.perception.encoders.ort_backend import OrtEncoder
-from rover_fw.perception.slicer import Slicer
 
 pytestmark = pytest.mark.slow
 pytest.importorskip("open_clip")

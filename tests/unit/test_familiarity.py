@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.perception import Embedded
 from rover_fw.config import load_config_text
-from rover_fw.middleware.base import Embedded
 from rover_fw.middleware.familiarity import (
     FamiliarityError,
     FamiliarityMiddleware,

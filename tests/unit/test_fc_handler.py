@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from drivers.fc.handler import MavlinkMessageHandler
 from drivers.fc.mavlink2 import dialect
+from drivers.fc.mavlink_decoder import MavlinkMessageHandler
 from hal.interfaces import DeviceHealth
 from hal.types import wrap_angle
 

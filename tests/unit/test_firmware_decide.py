@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from hal.interfaces import Camera, Clock, EscBus, FlightController, Lidar
+from hal.perception import Perception
 from hal.types import Attitude, EscTelemetry, Frame, ImuSample, LaserScan, MotionCommand
 from rover_fw.config.schema import RoverConfig
-from rover_fw.perception.result import Perception
 from rover_fw.runtime.devices import DeviceSet
 from rover_fw.runtime.firmware import Firmware
 

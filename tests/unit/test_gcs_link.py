@@ -13,9 +13,9 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from hal.perception import Perception
 from hal.types import Attitude, EscTelemetry, MotionCommand, Pose
 from rover_fw.config.schema import Gcs
-from rover_fw.perception.result import Perception
 from rover_fw.runtime.gcs.link import GcsCallbacks, GcsLink
 from rover_fw.runtime.gcs.modes import CUSTOM_MODE, GcsMode
 from rover_fw.runtime.gcs.signing import key_from_passphrase

@@ -12,11 +12,11 @@ from hypothesis import strategies as st
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from hal.perception import Perception
 from hal.types import EscTelemetry, MotionCommand, Pose, WheelCommand
 from rover_fw.config import ConfigError, load_config_text
-from rover_fw.perception.result import Perception
+from rover_fw.config.gcs_endpoint import EndpointError, parse_endpoint
 from rover_fw.runtime.gcs import messages, modes
-from rover_fw.runtime.gcs.endpoint import EndpointError, parse_endpoint
 from rover_fw.runtime.gcs.manual import (
     ManualControlError,
     ManualInput,

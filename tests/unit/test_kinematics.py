@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from hal.kinematics import Drive, Kinematics
+from hal.settings import Geometry
 from hal.types import MotionCommand
-from rover_fw.config.schema import Geometry
-from rover_fw.decision.kinematics import Drive, Kinematics
 
 speeds = st.floats(-3, 3, allow_nan=False)
 

@@ -12,7 +12,7 @@ from lds2d.drivers import ldrobot_ld14p, rplidar
 from drivers.lidar.framing import Ld06Framer, RplidarFramer, Sample
 from drivers.lidar.revolution import RevolutionAssembler
 from hal.interfaces import DeviceHealth
-from rover_fw.config.schema import LidarSettings
+from hal.settings import LidarSettings
 from sim_hal.lidar import encode_ld06_packet, encode_rplidar_node, rplidar_scan_descriptor
 from sim_hal.lidar.ld06 import PACKET_SIZE, crc8_bitwise
 

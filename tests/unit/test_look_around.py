@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.perception import Perception
 from hal.types import wrap_angle
-from rover_fw.config.schema import LookAround
-from rover_fw.decision.angles import column_bearings, difference, row_weights
-from rover_fw.decision.heading import HeadingHold
-from rover_fw.decision.look_around import LookAroundResult, LookAroundScan, rank
-from rover_fw.decision.look_around_plot import plot_look_around
-from rover_fw.perception.result import Perception
+from rover_fw.runtime.look_around_plot import plot_look_around
+from statemachine.angles import column_bearings, difference, row_weights
+from statemachine.heading import HeadingHold
+from statemachine.look_around import LookAroundResult, LookAroundScan, rank
+from statemachine.settings import LookAround
 
 HFOV = math.radians(90.0)
 HeadingMap = Callable[[float], float]

@@ -143,9 +143,9 @@ def test_undecodable_image(tmp_path: Path) -> None:
         load_map(path)
 
 
-def test_every_shared_map_loads(shared_data: Path) -> None:
-    maps = sorted((shared_data / "maps").rglob("*.yaml"))
-    assert len(maps) >= 4
+def test_every_shared_map_loads(shared_maps: list[Path]) -> None:
+    maps = shared_maps
+    assert len(maps) >= 5
     for path in maps:
         meta = yaml.safe_load(path.read_text())
         m = load_map(path)

@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from rover_fw.middleware.base import Embedded, cosines
+from hal.perception import Embedded
+from rover_fw.middleware.base import cosines
 from rover_fw.middleware.contrast import ContrastMiddleware, contrast_scores
 from rover_fw.middleware.prompts import load_database_text
 

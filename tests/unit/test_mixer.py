@@ -9,13 +9,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from hal.kinematics import Drive
+from hal.perception import Perception
+from hal.settings import Geometry
 from hal.types import MotionCommand
-from rover_fw.config.schema import Geometry, Limits, Mixer
-from rover_fw.decision.ablation import fix_familiarity
-from rover_fw.decision.kinematics import Drive
-from rover_fw.decision.limiter import CommandLimiter
-from rover_fw.decision.mixer import MotionMixer
-from rover_fw.perception.result import Perception
+from statemachine.ablation import fix_familiarity
+from statemachine.limiter import CommandLimiter
+from statemachine.mixer import MotionMixer
+from statemachine.settings import Limits, Mixer
 
 OMNI = Geometry()
 DIFF = Geometry(drive="differential")

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.kinematics import Drive
+from hal.settings import Geometry
 from hal.types import Attitude, EscTelemetry
-from rover_fw.config.schema import Geometry, OdometrySettings
-from rover_fw.decision.kinematics import Drive
+from rover_fw.config.schema import OdometrySettings
 from rover_fw.odometry import Odometry
 
 Profile = Callable[[float], tuple[float, float, float]]

@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.perception import Perception
 from hal.types import ColorOrder, Frame
 from rover_fw.config import load_config_text
 from rover_fw.middleware.prompts import target_database
 from rover_fw.perception.encoders.ort_backend import OrtEncoder
 from rover_fw.perception.frontend import NO_TARGET, PerceptionFrontend
-from rover_fw.perception.result import Perception
 
 pytest.importorskip("open_clip")
 

@@ -19,14 +19,14 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
 from hal.interfaces import Clock
+from hal.perception import Perception
 from hal.types import ColorOrder, Frame, LaserScan, MotionCommand, Pose, WheelCommand
 from rover_fw.config.schema import Recorder as RecorderSettings
 from rover_fw.config.schema import RoverConfig
-from rover_fw.perception.result import Perception
+from rover_fw.runtime.channels import CODECS, RunMetadata, StateTransition
 from rover_fw.runtime.failsafes import ResumeRule
 from rover_fw.runtime.recorder import RUN_METADATA, Recorder
-from rover_fw.runtime.recording import Recording, RecordingError, read_recording
-from rover_fw.runtime.schemas import CODECS, RunMetadata, StateTransition
+from rover_fw.runtime.recording_reader import Recording, RecordingError, read_recording
 from rover_fw.runtime.trips import EventKind, SupervisorEvent
 
 REPO = Path(__file__).resolve().parents[2]

@@ -18,13 +18,14 @@ import numpy as np
 import pytest
 
 from hal.interfaces import Clock
+from hal.perception import Perception
 from hal.types import Attitude, MotionCommand, Pose, wrap_angle
-from rover_fw.config.schema import Ablation, RoverConfig
-from rover_fw.decision.angles import column_bearings, difference
-from rover_fw.decision.look_around_plot import plot_look_around
-from rover_fw.perception.result import Perception
+from rover_fw.config.schema import RoverConfig
+from rover_fw.runtime.look_around_plot import plot_look_around
+from statemachine.angles import column_bearings, difference
 from statemachine.mission import Mission
-from statemachine.spec import DONE, FAILED, HALTED, LOOK_AROUND, NAVIGATE, TRAPPED
+from statemachine.settings import Ablation
+from statemachine.table import DONE, FAILED, HALTED, LOOK_AROUND, NAVIGATE, TRAPPED
 
 Point = tuple[float, float]
 Wall = tuple[Point, Point]

@@ -102,7 +102,7 @@ def test_loop_keeps_world_and_clock_in_step(world: World) -> None:
 
 
 def test_loop_reads_motor_rpm(world: World) -> None:
-    from rover_fw.decision.kinematics import Drive
+    from hal.kinematics import Drive
 
     world.set_robot_pose(0.0, 0.0, 0.0)
     drive = Drive(world.config.geometry)

@@ -10,8 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hal.types import ColorOrder, Frame
-from rover_fw.perception.slicer import (
+from hal.tiles import (
     InputSpec,
     Slicer,
     SlicerError,
@@ -19,6 +18,7 @@ from rover_fw.perception.slicer import (
     tile_boxes,
     tile_std,
 )
+from hal.types import ColorOrder, Frame
 
 
 def scene(h: int, w: int, seed: int = 1) -> np.ndarray:

@@ -12,13 +12,15 @@ import numpy as np
 import pytest
 
 from hal.interfaces import Clock
+from hal.perception import Perception
+from hal.settings import Geometry
 from hal.types import Attitude, MotionCommand, Pose, wrap_angle
-from rover_fw.config.schema import Ablation, Geometry, Limits, Mixer, RoverConfig
-from rover_fw.decision.angles import column_bearings, difference
-from rover_fw.perception.result import Perception
+from rover_fw.config.schema import RoverConfig
+from statemachine.angles import column_bearings, difference
 from statemachine.machine import MissionMachine, TransitionRecord
 from statemachine.mission import Mission
-from statemachine.spec import (
+from statemachine.settings import Ablation, Limits, Mixer
+from statemachine.table import (
     COMMANDS,
     DONE,
     FAILED,

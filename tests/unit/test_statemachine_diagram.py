@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from statemachine import diagram
-from statemachine.spec import MOVING, STATES, TRANSITIONS
+from statemachine.table import MOVING, STATES, TRANSITIONS
 
 PNG = b"\x89PNG\r\n\x1a\n"
 needs_dot = pytest.mark.skipif(

@@ -24,7 +24,7 @@ from hal.types import (
 )
 from rover_fw.config.schema import RoverConfig
 from rover_fw.runtime.recorder import Recorder
-from rover_fw.runtime.recording import read_recording
+from rover_fw.runtime.recording_reader import read_recording
 from rover_fw.runtime.supervisor import Supervisor
 from rover_fw.runtime.trips import EventKind, SupervisorEvent
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from rover_fw.config.schema import TargetLock
-from rover_fw.decision.target_lock import TargetLockBehaviour, TargetSighting, target_bearing
-from rover_fw.perception.result import Perception
+from hal.perception import Perception
+from statemachine.settings import TargetLock
+from statemachine.target_lock import TargetLockBehaviour, TargetSighting, target_bearing
 
 HFOV = math.radians(90.0)
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from rover_fw.config.schema import Trap
-from rover_fw.decision.trap import TrapDetector
+from statemachine.settings import Trap
+from statemachine.trap import TrapDetector
 
 
 def feed(

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hal.kinematics import Drive, Kinematics
 from rover_fw.config import RoverConfig, load_config_text
-from rover_fw.decision.kinematics import Drive, Kinematics
 from sim_hal.world import OccupancyMap, World
 from sim_hal.world.occupancy import OCCUPIED
 
@@ -216,8 +216,8 @@ def test_clutter_keeps_clear_of_robot_and_target() -> None:
             assert math.hypot(body.x - 2.0, body.y) > body.radius
 
 
-def test_every_shared_map_builds_a_world(shared_data: Path) -> None:
-    for path in sorted((shared_data / "maps").rglob("*.yaml")):
+def test_every_shared_map_builds_a_world(shared_maps: list[Path]) -> None:
+    for path in shared_maps:
         with World.from_map(path, backend="tiny") as world:
             pose = world.robot_pose()
             assert world.free_space.clearance_at(pose.x, pose.y) > RADIUS, path

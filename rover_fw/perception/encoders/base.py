@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rover_fw.perception.slicer import InputSpec
+from hal.tiles import InputSpec
 
 
 class EncoderError(RuntimeError):

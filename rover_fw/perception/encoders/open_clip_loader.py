@@ -19,8 +19,8 @@ import open_clip
 import torch
 from open_clip.constants import HF_SAFE_WEIGHTS_NAME, HF_WEIGHTS_NAME
 
+from hal.tiles import InputSpec, ResizeMode
 from rover_fw.perception.encoders.base import ModelInfo, WeightsError, file_sha256
-from rover_fw.perception.slicer import InputSpec, ResizeMode
 
 log = logging.getLogger(__name__)
 

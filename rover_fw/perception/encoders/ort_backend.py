@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import onnxruntime as ort
 
+from hal.tiles import InputSpec, ResizeMode
 from rover_fw.perception.encoders.base import (
     Encoder,
     EncoderError,
@@ -24,7 +25,6 @@ from rover_fw.perception.encoders.base import (
     unit_rows,
 )
 from rover_fw.perception.encoders.tokenizer import ClipTokenizer
-from rover_fw.perception.slicer import InputSpec, ResizeMode
 
 log = logging.getLogger(__name__)
 

@@ -7,9 +7,9 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
+from hal.tiles import ResizeMode
 from rover_fw.perception.encoders.base import Encoder, EncoderError, unit_rows
 from rover_fw.perception.encoders.open_clip_loader import load_open_clip
-from rover_fw.perception.slicer import ResizeMode
 
 
 def pick_device(device: str) -> torch.device:

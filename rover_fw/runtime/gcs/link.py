@@ -20,9 +20,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from hal.interfaces import Clock, Device
 from hal.types import MotionCommand
+from rover_fw.config.gcs_endpoint import Endpoint, parse_endpoint
 from rover_fw.config.schema import Gcs
 from rover_fw.runtime.gcs import messages
-from rover_fw.runtime.gcs.endpoint import Endpoint, parse_endpoint
 from rover_fw.runtime.gcs.manual import (
     ManualControlError,
     ManualInput,

@@ -13,8 +13,8 @@ from collections.abc import Iterator
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from hal.perception import Perception
 from hal.types import WHEEL_NAMES
-from rover_fw.perception.result import Perception
 from rover_fw.runtime.gcs.modes import base_mode, custom_mode, system_status
 from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from hal.perception import Perception
 from hal.types import Attitude, EscTelemetry, Pose, WheelCommand
-from rover_fw.perception.result import Perception
 
 #: device names the snapshot may report health for (SYS_STATUS sensor bits in messages.py)
 HEALTH_NAMES = ("fc", "esc", "lidar", "camera", "recorder", "supervisor")

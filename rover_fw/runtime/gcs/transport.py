@@ -16,7 +16,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from hal.interfaces import DeviceHealth
-from rover_fw.runtime.gcs.endpoint import Endpoint
+from rover_fw.config.gcs_endpoint import Endpoint
 
 MAX_READS_PER_POLL = 256  # bounds one receive pass so the caller's sending never starves
 ERROR_COUNTERS = ("malformed", "truncated", "bad_signature", "unsigned_rejected", "unknown_message")

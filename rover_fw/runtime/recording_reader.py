@@ -23,7 +23,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
 from hal.interfaces import DeviceHealth
-from rover_fw.runtime.schemas import BY_TOPIC, RunMetadata
+from rover_fw.runtime.channels import BY_TOPIC, RunMetadata
 
 #: Everything :func:`read_recording` may yield: Frame, Perception, StateTransition,
 #: MotionCommand, WheelCommand, Pose, LaserScan, SupervisorEvent and RunMetadata.

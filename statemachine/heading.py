@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rover_fw.decision.angles import difference
+from statemachine.angles import difference
 
 
 class HeadingHold:

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 
 from hal.types import MotionCommand
-from rover_fw.config.schema import Trap
+from statemachine.settings import Trap
 
 #: Below this the blocked command did not translate and there is no direction to undo.
 MIN_SPEED_M_S = 1e-3

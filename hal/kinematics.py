@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
+from hal.settings import Geometry
 from hal.types import MotionCommand, WheelCommand
-from rover_fw.config.schema import Geometry
 
 
 class Kinematics:

@@ -6,7 +6,7 @@ panels show them as they are (e.g. plot ``/perception.navigability[0][1]``).
 
 from __future__ import annotations
 
-from rover_fw.runtime.schemas.foxglove import JsonSchema, number_array, time_schema
+from rover_fw.runtime.channels.foxglove import JsonSchema, number_array, time_schema
 
 _STAMP = {"type": "number", "description": "seconds on the rover clock"}
 _OPT_STAMP = {"type": ["number", "null"], "description": "capture time of the source frame"}

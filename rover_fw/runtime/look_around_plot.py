@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rover_fw.decision.look_around import LookAroundResult
+from statemachine.look_around import LookAroundResult
 
 BASE = 1.5  # radius of score 0; scores live in about [-1.5, 1.5]
 

@@ -1,6 +1,6 @@
 """Measure the MAVLink FC driver against the simulated autopilot on each wire.
 
-``python -m sim_hal.fc.measure [--seconds S]`` prints a Markdown table: time to the
+``python -m tests.measure.fc_link [--seconds S]`` prints a Markdown table: time to the
 first attitude, ATTITUDE rate received (requested: fc.attitude_rate_hz), age of the
 newest attitude when polled, and how long a silenced autopilot takes to be declared
 lost (fc.link_timeout_s plus up to one heartbeat period). Loopback and a pty only.
@@ -14,7 +14,7 @@ import time
 
 from drivers.clock import SystemClock
 from drivers.fc.mavlink_fc import MavlinkFlightController
-from rover_fw.config.schema import Fc
+from hal.settings import Fc
 from sim_hal.fc import SimFlightController, constant_turn
 
 WIRES = {"udp": "udpin", "tcp": "tcpin", "serial pty": "pty"}

@@ -13,8 +13,8 @@ import threading
 from typing import Any, Literal
 
 from drivers.clock import SystemClock
-from drivers.fc.handler import STANDARD_GRAVITY
 from drivers.fc.mavlink2 import dialect, mavutil
+from drivers.fc.mavlink_decoder import STANDARD_GRAVITY
 from hal.interfaces import Clock
 from sim_hal.fc.noise import FcNoise, NoiseModel
 from sim_hal.fc.pty_port import PtyMavlinkPort

@@ -49,3 +49,29 @@ class Perception:
     @property
     def cols(self) -> int:
         return int(self.navigability.shape[1])
+
+
+@dataclass(frozen=True)
+class Embedded:
+    """One frame after inference: unit embeddings and per-tile std."""
+
+    embeddings: np.ndarray  # N x D float32 unit vectors
+    std: np.ndarray  # N pixel std (0..255)
+    rows: int
+    cols: int
+    stamp: float
+    seq: int = 0
+
+    def __post_init__(self) -> None:
+        n = self.rows * self.cols
+        if self.embeddings.ndim != 2 or self.embeddings.shape[0] != n:
+            raise ValueError(
+                f"embeddings must be {n} x D for a {self.rows}x{self.cols} grid, "
+                f"got {self.embeddings.shape}"
+            )
+        if self.std.shape != (n,):
+            raise ValueError(f"std must have {n} entries, got shape {self.std.shape}")
+
+    def grid(self, values: np.ndarray) -> np.ndarray:
+        """N per-tile values as the rows x cols float32 grid."""
+        return np.asarray(values, dtype=np.float32).reshape(self.rows, self.cols)

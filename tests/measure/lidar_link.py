@@ -1,6 +1,6 @@
 """Measure the LiDAR driver against the simulated scanners on a pty.
 
-``python -m sim_hal.lidar.measure [--seconds S]`` prints a Markdown table per model,
+``python -m tests.measure.lidar_link [--seconds S]`` prints a Markdown table per model,
 clean and with every 23rd packet corrupted and junk before every 17th: revolutions
 per second, samples per revolution, packets decoded / sent intact, corrupt packets
 counted / injected, and the largest range error against the scene.
@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from drivers.lidar.lds2d_lidar import Lds2dLidar
-from rover_fw.config.schema import LidarSettings
+from hal.settings import LidarSettings
 from sim_hal.lidar import PtyLidar
 
 

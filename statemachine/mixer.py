@@ -12,10 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hal.perception import Perception
+from hal.settings import Geometry
 from hal.types import MotionCommand
-from rover_fw.config.schema import Geometry, Mixer
-from rover_fw.decision.angles import column_bearings, row_weights
-from rover_fw.perception.result import Perception
+from statemachine.angles import column_bearings, row_weights
+from statemachine.settings import Mixer
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-from rover_fw.config.schema import Trap
+from statemachine.settings import Trap
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Measure the ESC layer on this machine: ``python -m sim_hal.esc.measure [--candump LOG]``.
+"""Measure the ESC layer on this machine: ``python -m tests.measure.esc_link [--candump LOG]``.
 
 For each protocol, on an in-process virtual bus against the sim node: the
 command interval the node sees (median and 5th/95th percentile, against
@@ -21,9 +21,9 @@ import numpy as np
 from drivers.esc.can_link import bus_opener
 from drivers.esc.candump import read_candump
 from rover_fw.config.schema import RoverConfig
-from sim_hal.esc.bench import EscBench, Protocol, wait_until
 from sim_hal.esc.motor import MotorParams
 from sim_hal.esc.node import SimEscParams
+from tests.support.esc_bench import EscBench, Protocol, wait_until
 
 THROTTLE = (0.1, 0.2, -0.1, 0.05)
 
@@ -68,7 +68,7 @@ def measure(protocol: Protocol, seconds: float, candump: Path | None) -> dict[st
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim_hal.esc.measure", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m tests.measure.esc_link", description=__doc__)
     parser.add_argument("--seconds", type=float, default=5.0, help="sampling time per protocol")
     parser.add_argument("--candump", type=Path, help="a candump log to replay (plain or -L)")
     args = parser.parse_args(argv)

@@ -17,10 +17,10 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import find_peaks
 
+from hal.perception import Perception
 from hal.types import wrap_angle
-from rover_fw.config.schema import LookAround as LookAroundSettings
-from rover_fw.decision.angles import column_bearings, difference, row_weights
-from rover_fw.perception.result import Perception
+from statemachine.angles import column_bearings, difference, row_weights
+from statemachine.settings import LookAround as LookAroundSettings
 
 FULL_TURN = 2.0 * math.pi
 MIN_SUPPORT = 0.1  # least smoothed weight of seen bins for a smoothed value to count

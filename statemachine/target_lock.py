@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hal.perception import Perception
 from hal.types import MotionCommand
-from rover_fw.config.schema import TargetLock as TargetLockSettings
-from rover_fw.decision.angles import column_bearings
-from rover_fw.perception.result import Perception
+from statemachine.angles import column_bearings
+from statemachine.settings import TargetLock as TargetLockSettings
 
 
 class TargetSighting:

@@ -1,6 +1,6 @@
 """The documented views of the sim world, written as PNGs for docs/sim.md.
 
-``python -m sim_hal.world.views --out docs/images`` renders, on the bundled AWS
+``python -m tests.measure.world_views --out docs/images`` renders, on the bundled AWS
 small warehouse map, what the robot's camera sees in three situations (open
 floor with the bear ahead, a wall close up, clutter), each as RGB | segmentation
 | depth, plus a top view of the world with the robot, bear and props.
@@ -15,8 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from rover_fw.perception.result import Perception
-from rover_fw.perception.slicer import tile_boxes
+from hal.perception import Perception
+from hal.tiles import tile_boxes
 from sim_hal.camera import SimCamera
 from sim_hal.clock import SimClock
 from sim_hal.oracle import Oracle

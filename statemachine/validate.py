@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
+from hal.perception import Perception
 from hal.types import Attitude, Pose
-from rover_fw.perception.result import Perception
 
 _RANGES = {
     "navigability": (-1.0, 1.0),

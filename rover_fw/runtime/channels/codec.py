@@ -17,11 +17,11 @@ from typing import Any
 import cv2
 import numpy as np
 
+from hal.perception import Perception
 from hal.types import WHEEL_NAMES, ColorOrder, Frame, LaserScan, MotionCommand, Pose, WheelCommand
-from rover_fw.perception.result import Perception
+from rover_fw.runtime.channels import foxglove, rover
+from rover_fw.runtime.channels.records import StateTransition
 from rover_fw.runtime.failsafes.base import ResumeRule
-from rover_fw.runtime.schemas import foxglove, rover
-from rover_fw.runtime.schemas.records import StateTransition
 from rover_fw.runtime.trips import EventKind, SupervisorEvent
 
 Json = dict[str, Any]

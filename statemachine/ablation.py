@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from rover_fw.perception.result import Perception
+from hal.perception import Perception
 
 
 def fix_familiarity(p: Perception, value: float | None) -> Perception:

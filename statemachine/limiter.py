@@ -12,9 +12,9 @@ from dataclasses import replace
 
 import numpy as np
 
+from hal.kinematics import Drive
 from hal.types import MotionCommand
-from rover_fw.config.schema import Limits
-from rover_fw.decision.kinematics import Drive
+from statemachine.settings import Limits
 
 
 class CommandLimiter:

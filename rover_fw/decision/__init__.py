@@ -1,1 +1,0 @@
-"""Decision layer: from perception scores and odometry to motion commands."""
