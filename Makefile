@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast lint bench clean
+.PHONY: demo test test-fast lint bench deps-graph clean
 
 DEMO_MAP    := rover_fw/assets/maps/aws_small_warehouse/map.yaml
 DEMO_TARGET := a brown teddy bear
@@ -29,6 +29,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest
 
 test-fast: $(STAMP)
@@ -36,10 +37,15 @@ test-fast: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/lint-imports --no-cache
 	$(BIN)/ruff format --check .
 
 bench: $(STAMP)
 	$(BIN)/python -m pytest tests/bench --benchmark-only --benchmark-enable
+
+# The dependency picture of docs/architecture.md (Mermaid, and an SVG where dot exists)
+deps-graph: $(STAMP)
+	$(BIN)/python docs/tools/dependency_graph.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -58,7 +58,7 @@ class GenicamCamera(GrabbingCamera):
         )
 
     def _open(self) -> None:
-        from harvesters.core import Harvester  # imported here: loads the GenTL C++ runtime
+        from harvesters.core import Harvester  # noqa: PLC0415 - loads the GenTL C++ runtime
 
         if not Path(self.producer).is_file():
             raise CameraOpenError(f"GenTL producer {self.producer} does not exist")
@@ -94,7 +94,7 @@ class GenicamCamera(GrabbingCamera):
                 self.health.error("setting_refused", f"{self.name}: {name}={value!r}: {exc}")
 
     def _grab(self) -> Grab | None:
-        from genicam.gentl import TimeoutException
+        from genicam.gentl import TimeoutException  # noqa: PLC0415 - with the GenTL runtime
 
         try:
             with self._acquirer.fetch(timeout=_FETCH_TIMEOUT_S) as buffer:

@@ -94,9 +94,9 @@ def _sim(args: argparse.Namespace) -> int:
     config = load_mission_config(args, overrides)
     if config is None:
         return 2
-    from rover_fw.perception.oracle_source import OraclePerception
     from rover_fw.runtime.devices import DeviceSet
     from rover_fw.runtime.launch import PerceptionUnavailableError, run_mission, try_clip
+    from rover_fw.runtime.oracle_source import OraclePerception
     from rover_fw.runtime.report import MapLayer
     from sim_hal.oracle import Oracle
     from sim_hal.rig import SimRig

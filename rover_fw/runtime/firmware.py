@@ -358,7 +358,7 @@ class Firmware:
         self, folder: Path, layer: MapLayer | None = None, summary: MissionSummary | None = None
     ) -> Path:
         """Write the report folder, with one polar plot per look-around."""
-        from rover_fw.runtime.look_around_plot import plot_look_around
+        from rover_fw.runtime.look_around_plot import plot_look_around  # noqa: PLC0415 - matplotlib
 
         summary = summary or self.summary()
         folder.mkdir(parents=True, exist_ok=True)

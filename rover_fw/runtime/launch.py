@@ -36,7 +36,7 @@ class PerceptionUnavailableError(RuntimeError):
 
 def build_clip(config: RoverConfig, target: str) -> PerceptionSource:
     """CLIP perception as configured; when ONNX has no export, fall back to the torch hub cache."""
-    from rover_fw.perception.frontend import PerceptionFrontend
+    from rover_fw.runtime.clip_source import PerceptionFrontend  # noqa: PLC0415 - torch/ORT
 
     try:
         return PerceptionFrontend.from_config(config, target)

@@ -27,7 +27,7 @@ TEDDY_RGBA = (0.45, 0.27, 0.12, 1.0)
 
 def pybullet_data_file(name: str) -> Path:
     """A file of the ``pybullet_data`` package, with a clear error where it is missing."""
-    import pybullet_data
+    import pybullet_data  # noqa: PLC0415 - the sim extra; maps load without it
 
     path = Path(pybullet_data.getDataPath()) / name
     if not path.is_file():

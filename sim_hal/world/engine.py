@@ -139,7 +139,7 @@ class Engine:
 
     def _connect(self, backend: Backend) -> None:
         with quiet_stdout():  # the import prints pybullet's build time
-            import pybullet
+            import pybullet  # noqa: PLC0415 - its import prints; quieted here
 
             self.client = pybullet.connect(pybullet.DIRECT)
         self.p: Any = pybullet

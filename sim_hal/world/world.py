@@ -20,6 +20,7 @@ from typing import Self
 
 import numpy as np
 
+from hal.kinematics import Drive, Kinematics
 from hal.types import Attitude, ImuSample, Pose
 from sim_hal.settings import SimSettings
 from sim_hal.world.engine import Backend, CameraImage, Engine
@@ -297,8 +298,6 @@ class World:
     def step_wheels(self, dt: float, rim_speeds: Sequence[float]) -> Motion:
         """Advance with four wheel rim speeds (m/s, WHEEL_NAMES order) through the drive's
         kinematics, so a differential base cannot slide sideways."""
-        from hal.kinematics import Kinematics
-
         rims = np.asarray(rim_speeds, dtype=float)
         if rims.shape != (4,) or not np.all(np.isfinite(rims)):
             raise ValueError(f"need four finite rim speeds, got {rim_speeds!r}")
@@ -307,8 +306,6 @@ class World:
 
     def step_motor_rpm(self, dt: float, rpm: Sequence[float]) -> Motion:
         """Advance with four motor rpm, rover-forward sign (``sim_hal.esc`` ``rover_motor_rpm``)."""
-        from hal.kinematics import Drive
-
         rims = Drive(self.config.geometry).motor_rpm_to_rim(np.asarray(rpm, dtype=float))
         return self.step_wheels(dt, rims)
 

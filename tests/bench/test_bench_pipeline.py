@@ -25,7 +25,7 @@ pytest.importorskip("open_clip")
 
 from rover_fw.perception.encoders.export import export_model
 from rover_fw.perception.encoders.random_weights import make_random_checkpoint
-from rover_fw.perception.frontend import PerceptionFrontend
+from rover_fw.runtime.clip_source import PerceptionFrontend
 
 DECISIONS = 6
 ROUNDS = {"rounds": 3, "warmup_rounds": 1, "iterations": 1}

@@ -141,7 +141,7 @@ def test_importing_the_ort_path_does_not_import_torch(tiny: dict[str, Path]) -> 
 import sys
 import numpy as np
 from rover_fw.perception.encoders.ort_backend import OrtEncoder
-from rover_fw.perception.frontend import PerceptionFrontend
+from rover_fw.runtime.clip_source import PerceptionFrontend
 from rover_fw.cli import build_parser
 build_parser()
 enc = OrtEncoder({str(tiny["onnx"])!r}, model={TINY_MODEL!r})

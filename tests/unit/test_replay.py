@@ -19,7 +19,7 @@ from rover_fw.config import load_config_text
 from rover_fw.perception.encoders.random_weights import (
     TINY_MODEL,
 )
-from rover_fw.perception.frontend import PerceptionFrontend
+from rover_fw.runtime.clip_source import PerceptionFrontend
 from rover_fw.runtime.recorder import Recorder
 from rover_fw.runtime.replay import recorded_config, replay, write_replay_report
 from statemachine import Mission

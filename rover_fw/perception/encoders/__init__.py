@@ -30,7 +30,7 @@ def build_encoder(pipeline: Pipeline) -> Encoder:
     ``pretrained`` tag from the open_clip hub cache.
     """
     if pipeline.encoder == "onnx":
-        from rover_fw.perception.encoders.ort_backend import OrtEncoder
+        from rover_fw.perception.encoders.ort_backend import OrtEncoder  # noqa: PLC0415
 
         if pipeline.weights is None:
             raise WeightsError(
@@ -46,7 +46,7 @@ def build_encoder(pipeline: Pipeline) -> Encoder:
             threads=pipeline.encoder_threads,
         )
     try:
-        from rover_fw.perception.encoders.torch_backend import TorchEncoder
+        from rover_fw.perception.encoders.torch_backend import TorchEncoder  # noqa: PLC0415
     except ImportError as exc:
         raise EncoderError(
             f"pipeline.encoder torch needs the clip extra (torch, open-clip-torch): {exc}"

@@ -77,7 +77,7 @@ def cached_pretrained(name: str, tag: str) -> tuple[Path, dict[str, Any]]:
     looked: list[str] = []
     hub = cfg.get("hf_hub", "")
     if hub:
-        from huggingface_hub import try_to_load_from_cache
+        from huggingface_hub import try_to_load_from_cache  # noqa: PLC0415 - clip extra
 
         repo, _, filename = hub.rpartition("/")  # "org/model/" means open_clip's default names
         names = [filename] if filename else [HF_SAFE_WEIGHTS_NAME, HF_WEIGHTS_NAME]

@@ -12,7 +12,7 @@ from hal.types import ColorOrder, Frame
 from rover_fw.config import load_config_text
 from rover_fw.middleware.prompts import target_database
 from rover_fw.perception.encoders.ort_backend import OrtEncoder
-from rover_fw.perception.frontend import NO_TARGET, PerceptionFrontend
+from rover_fw.runtime.clip_source import NO_TARGET, PerceptionFrontend
 
 pytest.importorskip("open_clip")
 

@@ -1,0 +1,1 @@
+"""2D LiDAR backends: the serial framings (lds2d) and the revolution assembler."""
