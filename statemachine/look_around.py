@@ -15,12 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
-from scipy.signal import find_peaks
 
 from hal.perception import Perception
 from hal.types import wrap_angle
 from statemachine.angles import column_bearings, difference, row_weights
 from statemachine.settings import LookAround as LookAroundSettings
+from statemachine.ties import SCORE_TOLERANCE, nearest, ranked
 
 FULL_TURN = 2.0 * math.pi
 MIN_SUPPORT = 0.1  # least smoothed weight of seen bins for a smoothed value to count
@@ -59,19 +59,43 @@ class LookAroundResult:
         return self.candidates[0] if self.candidates else None
 
 
-def _circular_peaks(values: np.ndarray, distance: int) -> np.ndarray:
-    """Indices of local maxima of a circular array (plateaus give their middle)."""
+def _circular_peaks(values: np.ndarray, turns: np.ndarray, distance: int) -> list[int]:
+    """Local maxima of a circular array, best first, none within ``distance`` bins of a better one.
+
+    nan bins are unknown, never maxima. ``turns`` is each bin's turn from the current
+    heading. Neighbours within SCORE_TOLERANCE count as level, so rounding noise cannot
+    split a plateau into spurious maxima: a plateau is one maximum, at the bin the rover
+    faces when it faces into the plateau (equally good headings are no reason to turn;
+    a circle level all round is always faced), else at its middle (of two middle bins,
+    the smaller turn). Maxima alike within SCORE_TOLERANCE rank by the smaller turn.
+    """
     n = len(values)
-    filled = np.where(np.isnan(values), -np.inf, values)
-    if not np.isfinite(filled).any():
-        return np.array([], dtype=int)
-    floor = float(filled[np.isfinite(filled)].min()) - 1.0
-    filled = np.where(np.isfinite(filled), filled, floor)
-    peaks, _ = find_peaks(np.concatenate([filled, filled, filled]), distance=max(distance, 1))
-    peaks = np.unique(peaks[(peaks >= n) & (peaks < 2 * n)] - n)
-    if len(peaks) == 0:  # flat: every bin is as good, take the first finite one
-        peaks = np.array([int(np.argmax(filled))])
-    return peaks
+    facing = nearest(turns)
+    known = ~np.isnan(values)
+    after = np.roll(values, -1)
+    flat = known & ~np.isnan(after) & (np.abs(after - values) <= SCORE_TOLERANCE)  # i ~ i+1
+    if flat.all():
+        return [facing]
+    peaks: list[int] = []
+    for start in np.flatnonzero(known & ~np.roll(flat, 1)):
+        length = 1
+        while flat[(start + length - 1) % n]:
+            length += 1
+        end = (start + length - 1) % n
+        before, beyond = values[(start - 1) % n], values[(end + 1) % n]
+        if before >= values[start] or beyond >= values[end]:  # False for nan: unknown is lower
+            continue
+        if (facing - start) % n < length:
+            peaks.append(facing)
+        else:
+            middle = [(start + (length - 1) // 2) % n, (start + length // 2) % n]
+            peaks.append(int(middle[nearest(turns[middle])]))
+    kept: list[int] = []
+    for k in ranked(values[peaks], turns[peaks]):
+        gaps = [abs(peaks[k] - q) for q in kept]
+        if all(min(gap, n - gap) >= distance for gap in gaps):
+            kept.append(peaks[k])
+    return kept
 
 
 def rank(
@@ -80,11 +104,19 @@ def rank(
     settings: LookAroundSettings,
     trap_heading: float | None,
     detect_threshold: float,
+    *,
+    heading: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, tuple[Candidate, ...]]:
-    """Smooth, reward and rank the binned scores; returns (smoothed, score, candidates)."""
+    """Smooth, reward and rank the binned scores; returns (smoothed, score, candidates).
+
+    ``heading`` is the rover's heading now: of candidates that score alike (within
+    SCORE_TOLERANCE) the smallest turn from it ranks first, so a featureless scan
+    keeps the rover going the way it faces whatever the rounding of the machine.
+    """
     n = len(raw)
     width = FULL_TURN / n
     centres = (np.arange(n) + 0.5) * width
+    turns = np.array([difference(c, heading) for c in centres])
     seen = ~np.isnan(raw)
     sigma = math.radians(settings.sigma_deg) / width
     num = gaussian_filter1d(np.where(seen, raw, 0.0), sigma, mode="wrap")
@@ -102,19 +134,17 @@ def rank(
     chosen: list[Candidate] = []
 
     def take(index: int, is_target: bool) -> None:
-        heading = wrap_angle(float(centres[index]))
+        at = wrap_angle(float(centres[index]))
         if len(chosen) >= settings.max_candidates or np.isnan(score[index]):
             return
-        if any(abs(difference(heading, c.heading)) < separation for c in chosen):
+        if any(abs(difference(at, c.heading)) < separation for c in chosen):
             return
-        chosen.append(Candidate(heading, float(score[index]), is_target, float(target[index])))
+        chosen.append(Candidate(at, float(score[index]), is_target, float(target[index])))
 
     sighted = np.where(np.nan_to_num(target, nan=-np.inf) >= detect_threshold, target, np.nan)
-    for i in sorted(_circular_peaks(sighted, distance), key=lambda i: -sighted[i]):
-        if not np.isnan(sighted[i]):
-            take(int(i), True)
-    for i in sorted(_circular_peaks(score, distance), key=lambda i: -score[i]):
-        take(int(i), False)
+    for values, is_target in ((sighted, True), (score, False)):
+        for i in _circular_peaks(values, turns, distance):
+            take(i, is_target)
     return smoothed, score, tuple(chosen)
 
 
@@ -197,13 +227,20 @@ class LookAroundScan:
     def yaw_rate(self) -> float:
         return self.settings.yaw_rate_rad_s if self.turned < FULL_TURN else 0.0
 
-    def result(self, now: float) -> LookAroundResult:
+    def result(self, now: float, heading: float | None = None) -> LookAroundResult:
+        """Rank what the turn saw; ties go to the smallest turn from ``heading``.
+
+        ``heading`` defaults to the last FC heading the scan observed, i.e. where the
+        rover faces at the end of the turn (the start heading before any was seen).
+        """
+        if heading is None:
+            heading = wrap_angle(self._unwrapped[-1]) if self._unwrapped else self.start_heading
         seen = self._count > 0
         raw = np.full(self.bins, np.nan)
         np.divide(self._sum, self._count, out=raw, where=seen)
         target = np.where(seen, self._target, np.nan)
         smoothed, score, candidates = rank(
-            raw, target, self.settings, self.trap_heading, self.detect_threshold
+            raw, target, self.settings, self.trap_heading, self.detect_threshold, heading=heading
         )
         return LookAroundResult(
             started=self.started,

@@ -3,6 +3,9 @@
 The paper's rule in numbers: prefer navigable, less familiar tiles, avoid
 feature-poor (low std) tiles whose scores are unreliable, and keep to the middle
 of the free space. The formula is in docs/decision.md; the names below follow it.
+Column scores within ``ties.SCORE_TOLERANCE`` of the best count as the best, so on
+a featureless floor every column weighs exactly the same and the bearing is 0
+whatever the rounding (``ties``).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from hal.settings import Geometry
 from hal.types import MotionCommand
 from statemachine.angles import column_bearings, row_weights
 from statemachine.settings import Mixer
+from statemachine.ties import level
 
 
 @dataclass(frozen=True)
@@ -55,7 +59,7 @@ class MotionMixer:
         w = row_weights(p.rows, s.row_decay)
         score = w @ self.tile_scores(p)
         nav = w @ p.navigability
-        logits = (score - score.max()) / s.temperature
+        logits = level(score) / s.temperature  # columns tied with the best weigh the same
         weights = np.exp(logits) / np.exp(logits).sum()
         bearings = column_bearings(p.cols, self.hfov)
         free = np.maximum(nav, 0.0)
@@ -65,7 +69,9 @@ class MotionMixer:
             column_score=score,
             column_navigability=nav,
             weights=weights,
-            bearing=float(weights @ bearings),
+            # = weights @ bearings (bearings mirror about the centre), but exactly 0 when the
+            # weights do, which a dot product's rounding is not
+            bearing=float((weights - weights[::-1]) @ bearings) / 2.0,
             navigability=float(weights @ nav),
             balance=balance,
         )

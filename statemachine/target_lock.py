@@ -18,6 +18,7 @@ from hal.perception import Perception
 from hal.types import MotionCommand
 from statemachine.angles import column_bearings
 from statemachine.settings import TargetLock as TargetLockSettings
+from statemachine.ties import side
 
 
 class TargetSighting:
@@ -90,7 +91,7 @@ class TargetLockBehaviour:
                     vx=speed, yaw_rate=s.yaw_gain * bearing, stamp=now, source_stamp=p.stamp
                 )
             else:
-                turn = math.copysign(s.search_yaw_rate_rad_s, self.last_bearing)
+                turn = side(self.last_bearing) * s.search_yaw_rate_rad_s  # dead ahead: left
                 self._command = MotionCommand(yaw_rate=turn, stamp=now, source_stamp=p.stamp)
             if self._success(p, forward_range):
                 near = float(p.target[0].max())
