@@ -9,12 +9,11 @@ the rover drives straight at a box and only the supervisor stands between them.
 from __future__ import annotations
 
 import threading
-import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 import pytest
+from support import ScriptedPerception, perception, wait_until
 
 from hal.perception import Perception
 from hal.types import Frame, MotionCommand
@@ -28,21 +27,9 @@ pytestmark = pytest.mark.slow
 FULL_AHEAD = MotionCommand(vx=0.6)  # straight ahead, whatever the mission decided
 
 
-class AllFree:
+def all_free(frame: Frame) -> Perception:
     """Scripted perception: every tile navigable, no target, nothing familiar."""
-
-    def preprocess(self, frame: Frame) -> Frame:
-        return frame
-
-    def infer(self, frame: Frame) -> Frame:
-        return frame
-
-    def correlate(self, frame: Frame) -> Perception:
-        ones = np.ones((2, 3), np.float32)
-        return Perception(ones, -ones, 0 * ones, 40 * ones, stamp=frame.stamp, seq=frame.seq)
-
-    def reset_mission(self) -> None:
-        pass
+    return perception(frame.stamp, nav=1.0, target=-1.0, std=40.0, seq=frame.seq)
 
 
 def _proximity(event: SupervisorEvent, kind: str) -> bool:
@@ -89,7 +76,7 @@ def test_no_nonzero_command_on_the_bus_while_the_lidar_halt_holds(bundled_map: P
     fw_config = config.with_devices(rig.device_strings())
     rig.start()
     devices = DeviceSet.from_config(fw_config, **rig.device_context())
-    fw = Firmware(fw_config, devices, AllFree(), target="nothing", gcs=False)
+    fw = Firmware(fw_config, devices, ScriptedPerception(all_free), target="nothing", gcs=False)
     # the worst decision layer: it keeps asking to drive ahead, halted or not, so
     # only the supervisor stands between the rover and the box
     submit = fw.supervisor.submit
@@ -98,12 +85,18 @@ def test_no_nonzero_command_on_the_bus_while_the_lidar_halt_holds(bundled_map: P
     )
     try:
         fw.start()
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
+
+        def halted_for_3_s() -> bool:
             trips = [e.time for e in fw.supervisor.events() if _proximity(e, "trip")]
-            if trips and rig.clock.now() - trips[0] > 3.0:
-                break
-            time.sleep(0.1)
+            return bool(trips) and rig.clock.now() - trips[0] > 3.0
+
+        wait_until(
+            halted_for_3_s,
+            what="3 s of sim time since the first LiDAR halt (the rover reaching the box)",
+            timeout=60.0,
+            interval=0.1,
+            detail=lambda: f"halts so far: {_halts(fw.supervisor.events(), rig.clock.now())}",
+        )
         halts = _halts(fw.supervisor.events(), rig.clock.now())
     finally:
         fw.stop()

@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from polling import wait_until
+from support import wait_until
 
 from drivers.camera.grabber import CameraOpenError
 from drivers.camera.opencv_camera import OpenCvCamera
@@ -87,7 +87,7 @@ def test_end_of_file_reopens_and_the_video_starts_again(video: Path) -> None:
                 indices.append(_index(frame))
             return len(indices) > FRAMES and indices[-1] < indices[-2]
 
-        assert wait_until(wrapped)
+        wait_until(wrapped, what="the video to loop back to its first frame")
         snap = cam.health.snapshot()
     finally:
         cam.close()
@@ -102,7 +102,7 @@ def test_the_newest_frame_wins(video: Path) -> None:
         first = cam.read(timeout=2.0)
         assert first is not None
         # let the grabber produce several frames nobody reads
-        assert wait_until(lambda: cam.frames_grabbed() >= first.seq + 3)
+        wait_until(lambda: cam.frames_grabbed() >= first.seq + 3, what="three more frames grabbed")
         newest = cam.read(timeout=2.0)
         assert newest is not None
         assert newest.seq >= first.seq + 3  # the stale ones were overwritten, not queued
@@ -118,10 +118,15 @@ def test_a_lost_source_is_reopened_once_it_is_back(video: Path, tmp_path: Path) 
         assert cam.read(timeout=2.0) is not None
         hidden = tmp_path / "away.avi"
         video.rename(hidden)  # the camera goes away: reads fail at the end, reopen fails
-        assert wait_until(lambda: cam.health.snapshot().get("open_failures", 0) >= 1)
+        wait_until(
+            lambda: cam.health.snapshot().get("open_failures", 0) >= 1,
+            what="an open failure counted",
+        )
         assert "does not exist" in str(cam.health.last_error)
         hidden.rename(video)  # and comes back
-        assert wait_until(lambda: cam.read(timeout=0.2) is not None)
+        wait_until(
+            lambda: cam.read(timeout=0.2) is not None, what="a frame once the device is back"
+        )
         assert cam.health.snapshot()["reopens"] >= 1
     finally:
         cam.close()
@@ -190,9 +195,9 @@ def test_genicam_stream_loss_is_reopened() -> None:
     try:
         assert cam.read(timeout=3.0) is not None
         cam._acquirer.stop()  # fault: the stream stops (cable pulled, camera reset)
-        assert wait_until(lambda: cam.health.snapshot().get("reopens", 0) >= 1)
+        wait_until(lambda: cam.health.snapshot().get("reopens", 0) >= 1, what="a reopen counted")
         last = cam.frames_grabbed()
-        assert wait_until(lambda: cam.frames_grabbed() > last)  # frames again after reopen
+        wait_until(lambda: cam.frames_grabbed() > last, what="frames again after the reopen")
     finally:
         cam.close()
 

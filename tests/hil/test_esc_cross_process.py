@@ -17,6 +17,8 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
+from support import wait_until
+from support.esc_bench import UDP_GROUP
 
 from drivers.esc.can_link import CanLink
 from drivers.esc.dronecan_bus import DroneCanEscBus
@@ -25,7 +27,6 @@ from hal.interfaces import DeviceHealth
 from hal.types import WheelCommand
 from rover_fw.config.schema import RoverConfig
 from sim_hal.esc.netns import NetNamespace
-from tests.support.esc_bench import UDP_GROUP, wait_until
 
 PORT = 43150
 THROTTLE = (0.1, 0.1, 0.1, 0.1)
@@ -111,7 +112,7 @@ def test_driver_and_node_in_two_processes(netns: NetNamespace, protocol: str) ->
                 and all(abs(r["rpm"][k] - v) < 0.03 * abs(v) for k, v in expected.items())
                 and r
             ),
-            f"the {protocol} node process turning its motors",
+            what=f"the {protocol} node process turning its motors",
             timeout=15.0,
         )
         assert report["commands"] > 0
@@ -121,7 +122,7 @@ def test_driver_and_node_in_two_processes(netns: NetNamespace, protocol: str) ->
                 and all(s is not None and abs(s.rpm - 0.1 * max_rpm) < 100 for s in t)
                 and t
             ),
-            "telemetry from the other process",
+            what="telemetry from the other process",
         )
         assert all(20.0 < s.voltage < 25.0 for s in telemetry)
         stop.set()
@@ -129,7 +130,7 @@ def test_driver_and_node_in_two_processes(netns: NetNamespace, protocol: str) ->
         driver.close()
         wait_until(
             lambda: (r := node.report()).get("rpm") and not any(r["rpm"].values()),
-            "the node process stopping its wheels after the driver went away",
+            what="the node process stopping its wheels after the driver went away",
         )
     finally:
         stop.set()

@@ -13,17 +13,11 @@ import statistics
 from collections.abc import Iterator
 
 import pytest
+from support import wait_until
+from support.esc_bench import BACKENDS, EscBench, Protocol, Wires, WireUnavailableError
 
 from rover_fw.config.schema import RoverConfig
 from sim_hal.esc import MotorParams, SimEscParams, rover_motor_rpm
-from tests.support.esc_bench import (
-    BACKENDS,
-    EscBench,
-    Protocol,
-    Wires,
-    WireUnavailableError,
-    wait_until,
-)
 
 PROTOCOLS: tuple[Protocol, ...] = ("dronecan", "vesc")
 THROTTLE = (0.1, 0.2, -0.1, 0.05)
@@ -84,7 +78,7 @@ def test_commands_arrive_at_the_configured_rate(bench: EscBench) -> None:
     bench.drive(THROTTLE)
     stamps = wait_until(
         lambda: (s := bench.node.command_times(esc_id)) and len(s) >= 40 and s,
-        "40 commands at the node",
+        what="40 commands at the node",
     )
     intervals = [b - a for a, b in itertools.pairwise(stamps)]
     period = 1.0 / RATE_HZ
@@ -101,9 +95,9 @@ def test_wheels_follow_with_signs_and_scaling(bench: EscBench) -> None:
     step = bench.config.geometry.max_motor_rpm / 8191 if bench.protocol == "dronecan" else 1.0
     wait_until(
         lambda: all(abs(bench.node.target_rpm(i) - rpm) <= step for i, rpm in expected.items()),
-        "every setpoint at the node",
+        what="every setpoint at the node",
     )
-    wait_until(lambda: _settled(bench, THROTTLE), "motors at their setpoints")
+    wait_until(lambda: _settled(bench, THROTTLE), what="motors at their setpoints")
     # the mounting signs: ESC 1 and 3 turn backwards to drive the rover forward
     assert bench.node.motor_rpm(1) < 0 < bench.node.motor_rpm(0)
     forward = rover_motor_rpm(bench.node, bench.config.esc)
@@ -114,7 +108,7 @@ def test_wheels_follow_with_signs_and_scaling(bench: EscBench) -> None:
 
 def test_telemetry_decodes_what_the_node_sent(bench: EscBench) -> None:
     bench.drive(THROTTLE)
-    wait_until(lambda: _settled(bench, THROTTLE), "motors at their setpoints")
+    wait_until(lambda: _settled(bench, THROTTLE), what="motors at their setpoints")
     esc = bench.config.esc
     vesc = bench.protocol == "vesc"
 
@@ -136,7 +130,7 @@ def test_telemetry_decodes_what_the_node_sent(bench: EscBench) -> None:
                 return False
         return True
 
-    wait_until(matches, "driver telemetry equal to the node's last statuses")
+    wait_until(matches, what="driver telemetry equal to the node's last statuses")
     for sample in bench.driver.telemetry():
         assert sample is not None
         assert 20.0 < sample.voltage < 25.0
@@ -153,41 +147,41 @@ def test_error_counts_reach_their_wheel(bench: EscBench) -> None:
         lambda: (
             (t := bench.driver.telemetry())[wheel] is not None and t[wheel].error_count == 3 and t
         ),
-        "error count 3 on the rear-left wheel",
+        what="error count 3 on the rear-left wheel",
     )
     assert [t.error_count for t in telemetry if t is not None] == [0, 0, 3, 0]
 
 
 def test_telemetry_times_out_to_none_and_comes_back(bench: EscBench) -> None:
     bench.drive(THROTTLE)
-    wait_until(lambda: all(bench.driver.telemetry()), "telemetry from all four ESCs")
+    wait_until(lambda: all(bench.driver.telemetry()), what="telemetry from all four ESCs")
     bench.node.set_telemetry(False)
-    wait_until(lambda: not any(bench.driver.telemetry()), "every wheel timed out")
+    wait_until(lambda: not any(bench.driver.telemetry()), what="every wheel timed out")
     wait_until(
         lambda: bench.driver.health.snapshot().get("telemetry_timeout") == 4,
-        "one timeout counted per wheel",
+        what="one timeout counted per wheel",
     )
     bench.node.set_telemetry(True)
-    wait_until(lambda: all(bench.driver.telemetry()), "telemetry back on all wheels")
+    wait_until(lambda: all(bench.driver.telemetry()), what="telemetry back on all wheels")
 
 
 def test_node_stops_the_wheels_when_commands_stop(bench: EscBench) -> None:
     bench.drive(THROTTLE)
-    wait_until(lambda: _settled(bench, THROTTLE), "motors at their setpoints")
+    wait_until(lambda: _settled(bench, THROTTLE), what="motors at their setpoints")
     bench.stop_loop()
     bench.driver.close()  # the driver is gone: no more frames on the bus
     wait_until(
-        lambda: all(rpm == 0.0 for rpm in bench.node.motor_rpms().values()), "wheels stopped"
+        lambda: all(rpm == 0.0 for rpm in bench.node.motor_rpms().values()), what="wheels stopped"
     )
     assert bench.node.health.snapshot()["command_timeout"] == 4
 
 
 def test_driver_sends_zero_once_the_control_loop_dies(bench: EscBench) -> None:
     bench.drive(THROTTLE)
-    wait_until(lambda: _settled(bench, THROTTLE), "motors at their setpoints")
+    wait_until(lambda: _settled(bench, THROTTLE), what="motors at their setpoints")
     bench.stop_loop()  # send() is no longer called, the driver keeps transmitting
     wait_until(
-        lambda: all(rpm == 0.0 for rpm in bench.node.motor_rpms().values()), "wheels stopped"
+        lambda: all(rpm == 0.0 for rpm in bench.node.motor_rpms().values()), what="wheels stopped"
     )
     assert bench.driver.health.snapshot()["command_hold_expired"] == 1
     assert "command_timeout" not in bench.node.health.snapshot()  # zero commands kept coming
@@ -195,20 +189,20 @@ def test_driver_sends_zero_once_the_control_loop_dies(bench: EscBench) -> None:
 
 def _recovered(bench: EscBench, counter: str) -> None:
     before = bench.node.commands_received
-    wait_until(lambda: bench.driver.health.snapshot().get(counter), f"{counter} counted")
-    wait_until(lambda: bench.driver.health.snapshot().get("bus_reopened"), "the bus reopened")
-    wait_until(lambda: bench.node.commands_received > before + 20, "commands flowing again")
+    wait_until(lambda: bench.driver.health.snapshot().get(counter), what=f"{counter} counted")
+    wait_until(lambda: bench.driver.health.snapshot().get("bus_reopened"), what="the bus reopened")
+    wait_until(lambda: bench.node.commands_received > before + 20, what="commands flowing again")
     reopened_at = bench.driver.clock.now()
     wait_until(
         lambda: all(t is not None and t.stamp > reopened_at for t in bench.driver.telemetry()),
-        "fresh telemetry after the reopen",
+        what="fresh telemetry after the reopen",
     )
     assert bench.driver.link.up
 
 
 def test_send_errors_are_reported_and_the_bus_reopened(bench: EscBench) -> None:
     bench.drive(THROTTLE)
-    wait_until(lambda: all(bench.driver.telemetry()), "telemetry from all four ESCs")
+    wait_until(lambda: all(bench.driver.telemetry()), what="telemetry from all four ESCs")
     bench.plan.arm(sends=3)
     _recovered(bench, "tx_error")
     assert bench.plan.injected["send"] == 3
@@ -217,7 +211,7 @@ def test_send_errors_are_reported_and_the_bus_reopened(bench: EscBench) -> None:
 
 def test_bus_off_and_failed_reopens_are_recovered_from(bench: EscBench) -> None:
     bench.drive(THROTTLE)
-    wait_until(lambda: all(bench.driver.telemetry()), "telemetry from all four ESCs")
+    wait_until(lambda: all(bench.driver.telemetry()), what="telemetry from all four ESCs")
     bench.plan.arm(bus_off=1, opens=2)  # the controller goes bus-off, the device is slow back
     _recovered(bench, "bus_off")
     health = bench.driver.health.snapshot()
@@ -228,6 +222,6 @@ def test_bus_off_and_failed_reopens_are_recovered_from(bench: EscBench) -> None:
 
 def test_receive_errors_are_reported_and_the_bus_reopened(bench: EscBench) -> None:
     bench.drive(THROTTLE)
-    wait_until(lambda: all(bench.driver.telemetry()), "telemetry from all four ESCs")
+    wait_until(lambda: all(bench.driver.telemetry()), what="telemetry from all four ESCs")
     bench.plan.arm(recvs=1)
     _recovered(bench, "rx_error")

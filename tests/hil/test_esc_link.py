@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import can
 import pytest
+from support import ManualClock
 
 from drivers.esc.can_link import Backoff, CanLink, bus_opener
 from drivers.esc.dronecan_bus import DroneCanEscBus, throttle_to_raw
@@ -13,16 +14,6 @@ from hal.interfaces import DeviceHealth
 from hal.registry import build_device, parse_device
 from rover_fw.config.schema import RoverConfig
 from sim_hal.esc.faults import FaultPlan, faulty_opener
-
-
-class FakeTime:
-    """A monotonic clock the test moves by hand, so backoff is checked without sleeping."""
-
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def test_backoff_doubles_to_its_cap_and_resets_after_a_stable_spell() -> None:
@@ -35,7 +26,7 @@ def test_backoff_doubles_to_its_cap_and_resets_after_a_stable_spell() -> None:
 
 
 def test_reopen_waits_out_the_backoff() -> None:
-    clock = FakeTime()
+    clock = ManualClock(100.0)  # the link's monotonic(), moved by hand: no sleeping
     plan = FaultPlan().arm(opens=3)
     health = DeviceHealth()
     link = CanLink(
@@ -51,13 +42,13 @@ def test_reopen_waits_out_the_backoff() -> None:
         assert health.snapshot()["tx_while_down"] == 1
         # retries happen only once the (doubling) wait is over: 0.05, then 0.1, then 0.2
         for wait, failures in ((0.05, 2), (0.1, 3)):
-            clock.now += wait * 0.9
+            clock.t += wait * 0.9
             link.recv(0.0)
             assert health.snapshot()["bus_open_failed"] == failures - 1
-            clock.now += wait * 0.2
+            clock.t += wait * 0.2
             link.recv(0.0)
             assert health.snapshot()["bus_open_failed"] == failures
-        clock.now += 0.21
+        clock.t += 0.21
         link.recv(0.0)
         assert link.up
         assert "bus_reopened" not in health.snapshot()  # first successful open is no reopen

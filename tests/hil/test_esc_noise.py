@@ -18,13 +18,14 @@ import can
 import dronecan
 import pytest
 from dronecan import transport
+from support import wait_until
+from support.esc_bench import EscBench, Protocol
 
 from drivers.esc import vesc_protocol as vp
 from drivers.esc.can_link import bus_opener
 from drivers.esc.candump import read_candump
 from rover_fw.config.schema import RoverConfig
 from sim_hal.esc import MotorParams, SimEscParams
-from tests.support.esc_bench import EscBench, Protocol, wait_until
 
 THROTTLE = (0.1, 0.1, 0.1, 0.1)
 LOG = "can/open3e_viessmann_candump.log"
@@ -54,7 +55,7 @@ def _bench(protocol: Protocol, channel: str, esc_ids: tuple[int, ...] = (0, 1, 2
 def _count(bench: EscBench, name: str, value: int) -> None:
     wait_until(
         lambda: bench.driver.health.snapshot().get(name, 0) == value,
-        f"{name} == {value} (have {bench.driver.health.snapshot()})",
+        what=f"{name} == {value} (have {bench.driver.health.snapshot()})",
     )
 
 
@@ -65,7 +66,7 @@ def test_real_candump_replay_is_ignored_without_losing_telemetry(
     frames = list(read_candump(shared_data / LOG))
     with _bench(protocol, channel) as bench:
         bench.drive(THROTTLE)
-        wait_until(lambda: all(bench.driver.telemetry()), "telemetry from all four ESCs")
+        wait_until(lambda: all(bench.driver.telemetry()), what="telemetry from all four ESCs")
         before = bench.driver.health.snapshot()["telemetry"]
         lost: list[int] = []
         done = threading.Event()
@@ -117,7 +118,7 @@ def test_dronecan_garbage_is_counted_and_never_becomes_telemetry(channel: str) -
     # the node serves ESC 0..2 only, so the rear-right wheel (ESC 3) has no telemetry
     with _bench("dronecan", channel, esc_ids=(0, 1, 2)) as bench:
         bench.drive(THROTTLE)
-        wait_until(lambda: all(bench.driver.telemetry()[:3]), "telemetry from ESC 0..2")
+        wait_until(lambda: all(bench.driver.telemetry()[:3]), what="telemetry from ESC 0..2")
         with can.Bus(interface="virtual", channel=channel) as noise:
             for tid in range(5):  # multi-frame transfers whose CRC does not match
                 frames = _status_frames(3, tid)
@@ -155,7 +156,7 @@ def test_dronecan_garbage_is_counted_and_never_becomes_telemetry(channel: str) -
             assert all(bench.driver.telemetry()[:3])
 
             _send(noise, _status_frames(3, 20, rpm=-1234))  # now a good one for ESC 3
-            wheel3 = wait_until(lambda: bench.driver.telemetry()[3], "telemetry for ESC 3")
+            wheel3 = wait_until(lambda: bench.driver.telemetry()[3], what="telemetry for ESC 3")
         assert wheel3.rpm == 1234.0  # wheel 3 is mounted reversed (direction -1)
         assert wheel3.voltage == pytest.approx(22.5, abs=0.02)
         assert wheel3.temperature_c == pytest.approx(27.0, abs=0.2)
@@ -166,7 +167,7 @@ def test_vesc_garbage_is_counted_and_never_becomes_telemetry(channel: str) -> No
     # the node serves controllers 0..2 only, so the rear-right wheel (controller 3) is silent
     with _bench("vesc", channel, esc_ids=(0, 1, 2)) as bench:
         bench.drive(THROTTLE)
-        wait_until(lambda: all(bench.driver.telemetry()[:3]), "telemetry from VESC 0..2")
+        wait_until(lambda: all(bench.driver.telemetry()[:3]), what="telemetry from VESC 0..2")
         good_1 = vp.encode_status_1(3, -7000, 3.0, -0.2)
         with can.Bus(interface="virtual", channel=channel) as noise:
             for _ in range(3):  # STATUS_1 from controller 3 one byte short
@@ -189,11 +190,11 @@ def test_vesc_garbage_is_counted_and_never_becomes_telemetry(channel: str) -> No
             assert bench.driver.telemetry()[3] is None
             wait_until(
                 lambda: (t := bench.driver.telemetry()[0]) is not None and t.error_count == 2,
-                "the two rejected frames counted on wheel 0",
+                what="the two rejected frames counted on wheel 0",
             )
 
             noise.send(good_1)  # now a good STATUS_1 from controller 3
-            wheel3 = wait_until(lambda: bench.driver.telemetry()[3], "telemetry for VESC 3")
+            wheel3 = wait_until(lambda: bench.driver.telemetry()[3], what="telemetry for VESC 3")
         assert wheel3.rpm == pytest.approx(7000 / bench.config.esc.vesc_pole_pairs)
         assert wheel3.error_count == 3
 
@@ -205,16 +206,22 @@ def _with_data(msg: can.Message, data: bytes) -> can.Message:
 def _node_statuses(bus: can.BusABC, source: int, count: int) -> list[object]:
     """Decode the next ``count`` NodeStatus broadcasts from node ``source`` (bounded wait)."""
     found: list[object] = []
-    deadline = time.monotonic() + 5.0
-    while len(found) < count and time.monotonic() < deadline:
+
+    def collect() -> bool:
         msg = bus.recv(0.1)
-        if msg is None or not msg.is_extended_id or msg.arbitration_id & 0x7F != source:
-            continue
-        if (msg.arbitration_id >> 8) & 0xFFFF != dronecan.uavcan.protocol.NodeStatus.default_dtid:
-            continue
-        transfer = transport.Transfer()
-        transfer.from_frames([transport.Frame(msg.arbitration_id, msg.data)])
-        found.append(transfer.payload)
+        dtid = dronecan.uavcan.protocol.NodeStatus.default_dtid
+        if (
+            msg is not None
+            and msg.is_extended_id
+            and msg.arbitration_id & 0x7F == source
+            and (msg.arbitration_id >> 8) & 0xFFFF == dtid
+        ):
+            transfer = transport.Transfer()
+            transfer.from_frames([transport.Frame(msg.arbitration_id, msg.data)])
+            found.append(transfer.payload)
+        return len(found) >= count
+
+    wait_until(collect, what=f"{count} NodeStatus from node {source}", timeout=5.0, interval=0)
     return found
 
 

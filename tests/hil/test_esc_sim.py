@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from support import wait_until
+from support.esc_bench import EscBench
 
 from drivers.esc.can_link import bus_opener
 from rover_fw.config.schema import RoverConfig
@@ -13,7 +15,6 @@ from sim_hal.esc import MotorParams, SimEscParams, rover_motor_rpm
 from sim_hal.esc.__main__ import main as node_cli
 from sim_hal.esc.motor import Motor
 from sim_hal.esc.netns import isolated_network
-from tests.support.esc_bench import EscBench, wait_until
 
 
 def _motor(seed: int = 0, **params: float) -> Motor:
@@ -99,16 +100,16 @@ def test_dropped_frames_thin_the_traffic_but_the_wheels_still_turn(protocol: str
                 and all(abs(v - 3000.0) < 100 for v in r)
                 and r
             ),
-            "wheels at speed through a lossy bus",
+            what="wheels at speed through a lossy bus",
         )
         assert len(forward) == 4
-        wait_until(lambda: bench.node.loss.dropped > 50, "frames dropped")
-        wait_until(lambda: any(bench.driver.telemetry()), "some telemetry through the loss")
+        wait_until(lambda: bench.node.loss.dropped > 50, what="frames dropped")
+        wait_until(lambda: any(bench.driver.telemetry()), what="some telemetry through the loss")
         bench.node.drop_frames(1.0)  # the node is cut off: no statuses, no commands
-        wait_until(lambda: not any(bench.driver.telemetry()), "telemetry lost")
+        wait_until(lambda: not any(bench.driver.telemetry()), what="telemetry lost")
         wait_until(
             lambda: all(v == 0.0 for v in bench.node.motor_rpms().values()),
-            "wheels stopped without commands",
+            what="wheels stopped without commands",
         )
     with pytest.raises(ValueError, match="not in \\[0, 1\\]"):
         bench.node.drop_frames(1.5)

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from polling import wait_until
+from support import wait_until
 
 from drivers.lidar.lds2d_lidar import Lds2dLidar, LidarModelError
 from hal.registry import build_device
@@ -47,7 +47,11 @@ def _scans(lidar: Lds2dLidar, n: int) -> list[LaserScan]:
             seen.append(scan)
         return len(seen) >= n
 
-    assert wait_until(collect), f"only {len(seen)} scans; health {lidar.health.snapshot()}"
+    wait_until(
+        collect,
+        what=f"{n} scans",
+        detail=lambda: f"only {len(seen)} scans; health {lidar.health.snapshot()}",
+    )
     return seen
 
 
@@ -91,7 +95,10 @@ def test_corrupt_packets_and_garbage_are_counted_and_decoding_stays_exact(model:
 
 def _check_garbled_stream(emu: PtyLidar, lidar: Lds2dLidar) -> None:
     scans = _scans(lidar, 4)
-    assert wait_until(lambda: lidar.health.snapshot().get("corrupt_packets", 0) > 0)
+    wait_until(
+        lambda: lidar.health.snapshot().get("corrupt_packets", 0) > 0,
+        what="corrupt packets counted",
+    )
     snap = lidar.health.snapshot()
     assert snap["garbage_bytes"] > 0
     assert emu.corrupted > 0
@@ -102,7 +109,10 @@ def _check_garbled_stream(emu: PtyLidar, lidar: Lds2dLidar) -> None:
         assert len(scan.angles) >= 0.85 * emu.samples
     emu.hold()  # stop the stream, then compare totals
     if emu.model == "LD06":  # CRC-protected: one count per corrupted packet, none lost
-        assert wait_until(lambda: lidar.health.snapshot()["packets"] == emu.packets)
+        wait_until(
+            lambda: lidar.health.snapshot()["packets"] == emu.packets,
+            what="every emulated packet received",
+        )
         corrupt = lidar.health.snapshot()["corrupt_packets"]
         assert emu.corrupted <= corrupt <= emu.corrupted + 2  # + a rare false header
     assert emu.dropped_bytes == 0
@@ -112,11 +122,11 @@ def test_a_stalled_sensor_is_restarted(pair) -> None:
     emu, lidar = pair
     _scans(lidar, 1)
     emu.hold()
-    assert wait_until(lambda: lidar.health.snapshot().get("restarts", 0) >= 1)
+    wait_until(lambda: lidar.health.snapshot().get("restarts", 0) >= 1, what="a restart counted")
     assert "no valid data" in str(lidar.health.last_error)
     emu.hold(False)
     before = lidar.scan()
-    assert wait_until(lambda: lidar.scan() is not before)
+    wait_until(lambda: lidar.scan() is not before, what="a new scan after the restart")
     if emu.model == "RPLIDAR_A1":  # restarted with STOP + SCAN again
         assert emu.commands.count(0x20) >= 2
 
@@ -131,7 +141,7 @@ def test_rplidar_runs_on_a_port_where_dtr_fails() -> None:
         finally:
             lidar.close()
         assert lidar.health.snapshot()["dtr_unsupported"] == 2  # and motor-off on close
-        assert wait_until(lambda: emu.commands[-1] == 0x25)  # STOP sent on close
+        wait_until(lambda: emu.commands[-1] == 0x25, what="STOP (0x25) sent on close")
         assert not emu.scanning
 
 

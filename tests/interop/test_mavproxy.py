@@ -11,23 +11,21 @@ from __future__ import annotations
 
 import fcntl
 import os
-import socket
 import subprocess
 import sys
 import threading
-import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import pytest
+from support import wait_until
+from support.gcs import FakeFirmware
+from support.links import free_udp_port
 
-from hal.types import MotionCommand
 from rover_fw.config.schema import Gcs
-from rover_fw.runtime.gcs.link import GcsCallbacks, GcsLink
+from rover_fw.runtime.gcs.link import GcsLink
 from rover_fw.runtime.gcs.modes import GcsMode
 from rover_fw.runtime.gcs.signing import key_from_passphrase
-from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
 
 pytestmark = pytest.mark.slow
 
@@ -74,32 +72,6 @@ def mavproxy_script() -> Path:
     return _install_mavproxy()
 
 
-@dataclass
-class Rover:
-    """Firmware stand-in whose state follows the ground station's requests."""
-
-    snapshot: TelemetrySnapshot = field(default_factory=TelemetrySnapshot)
-    modes: list[GcsMode] = field(default_factory=list)
-    commands: list[MotionCommand] = field(default_factory=list)
-    estops: int = 0
-
-    def provide(self) -> TelemetrySnapshot:
-        return self.snapshot
-
-    def request_mode(self, mode: GcsMode) -> bool:
-        self.modes.append(mode)
-        state = {"manual": "manual", "hold": "halted", "auto": "navigate"}[mode]
-        self.snapshot = replace(self.snapshot, state=state)
-        return True
-
-    def estop(self) -> None:
-        self.estops += 1
-        self.snapshot = replace(self.snapshot, state="halted")
-
-    def callbacks(self) -> GcsCallbacks:
-        return GcsCallbacks(self.request_mode, self.estop, self.commands.append)
-
-
 class MavProxy:
     """mavproxy.py at its prompt, fed through stdin; its output collected line by line."""
 
@@ -140,8 +112,15 @@ class MavProxy:
         self.proc.stdin.write(command + "\n")
         self.proc.stdin.flush()
 
+    def output_tail(self) -> str:
+        return f"--- MAVProxy ---\n{self.output()[-2000:]}"
+
+    def wait(self, predicate: Callable[[], object], what: str) -> None:
+        """Wait for ``predicate``; a miss shows the end of MAVProxy's output."""
+        wait_until(predicate, what=what, timeout=DEADLINE_S, interval=0.02, detail=self.output_tail)
+
     def wait_output(self, needle: str, since: int = 0) -> None:
-        wait_until(lambda: needle in self.output()[since:], f"MAVProxy prints {needle!r}", self)
+        self.wait(lambda: needle in self.output()[since:], f"MAVProxy prints {needle!r}")
 
     def close(self) -> None:
         if self.proc.poll() is None and self.proc.stdin is not None:
@@ -154,31 +133,15 @@ class MavProxy:
         self._reader.join(timeout=10)
 
 
-def wait_until(pred: Callable[[], bool], what: str, mavproxy: MavProxy | None = None) -> None:
-    end = time.monotonic() + DEADLINE_S
-    while time.monotonic() < end:
-        if pred():
-            return
-        time.sleep(0.02)
-    tail = mavproxy.output()[-2000:] if mavproxy is not None else ""
-    raise AssertionError(f"{what}: not within {DEADLINE_S} s\n--- MAVProxy ---\n{tail}")
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
-
-
 @pytest.fixture
-def rover() -> Rover:
-    return Rover()
+def rover() -> FakeFirmware:
+    return FakeFirmware()
 
 
 @pytest.fixture
 def udpout_rig(mavproxy_script, rover, tmp_path) -> Iterator[tuple[GcsLink, MavProxy]]:
     """The usual deployment: the rover sends to a ground station listening on a port."""
-    port = _free_udp_port()
+    port = free_udp_port()
     link = GcsLink(
         Gcs(endpoint=f"udpout:127.0.0.1:{port}", heartbeat_rate_hz=4.0),
         rover.provide,
@@ -206,10 +169,10 @@ def test_mavproxy_sees_the_rover_switches_modes_drives_and_stops_it(udpout_rig, 
     assert rover.modes == [GcsMode.MANUAL]
 
     mp.send("message MANUAL_CONTROL 1 500 -1000 32767 250 0")
-    wait_until(lambda: any(not c.is_zero() for c in rover.commands), "MANUAL_CONTROL", mp)
-    cmd = next(c for c in rover.commands if not c.is_zero())
+    mp.wait(lambda: any(not c.is_zero() for c in rover.manual_commands()), "MANUAL_CONTROL")
+    cmd = next(c for c in rover.manual_commands() if not c.is_zero())
     assert (cmd.vx, cmd.vy, cmd.yaw_rate) == pytest.approx((0.25, 0.5, -0.25))
-    wait_until(lambda: bool(rover.commands) and rover.commands[-1].is_zero(), "deadman", mp)
+    mp.wait(lambda: [c.is_zero() for c in rover.manual_commands()[-1:]] == [True], "deadman")
 
     mark = len(mp.output())
     mp.send("mode HOLD")
@@ -221,7 +184,7 @@ def test_mavproxy_sees_the_rover_switches_modes_drives_and_stops_it(udpout_rig, 
     mp.wait_output("AP: E-STOP from ground station", since=mark)
     assert rover.estops == 1 and rover.modes[1:] == [GcsMode.HOLD, GcsMode.AUTO]
 
-    rover.snapshot = replace(rover.snapshot, halt_reason="lidar: obstacle 0.20 m ahead")
+    rover.set(halt_reason="lidar: obstacle 0.20 m ahead")
     mp.wait_output("AP: halt: lidar: obstacle 0.20 m ahead", since=mark)
     counts = link.health.snapshot()
     assert counts["gcs_heartbeat"] >= 1 and counts.get("malformed", 0) == 0
@@ -240,7 +203,7 @@ def test_mavproxy_commands_need_the_signing_key_when_one_is_set(
     try:
         mp.wait_output("Detected vehicle 1:1")
         mp.send("mode MANUAL")  # unsigned: refused and counted, no ACK
-        wait_until(lambda: link.health.snapshot().get("unsigned_rejected", 0) >= 1, "refusal", mp)
+        mp.wait(lambda: link.health.snapshot().get("unsigned_rejected", 0) >= 1, "refusal")
         mp.send(f"signing key {PASSPHRASE}")
         mp.wait_output("Setup signing key")
         mark = len(mp.output())

@@ -23,7 +23,8 @@ from drivers.esc.candump import read_candump
 from rover_fw.config.schema import RoverConfig
 from sim_hal.esc.motor import MotorParams
 from sim_hal.esc.node import SimEscParams
-from tests.support.esc_bench import EscBench, Protocol, wait_until
+from tests.support.esc_bench import EscBench, Protocol
+from tests.support.polling import wait_until
 
 THROTTLE = (0.1, 0.2, -0.1, 0.05)
 
@@ -35,7 +36,7 @@ def measure(protocol: Protocol, seconds: float, candump: Path | None) -> dict[st
     result: dict[str, float] = {}
     with EscBench(protocol, bus_opener("virtual", channel), config, params) as bench:
         bench.drive(THROTTLE)
-        wait_until(lambda: all(bench.driver.telemetry()), "telemetry from all ESCs")
+        wait_until(lambda: all(bench.driver.telemetry()), what="telemetry from all ESCs")
         ages: list[float] = []
         end = time.monotonic() + seconds
         while time.monotonic() < end:
@@ -60,7 +61,7 @@ def measure(protocol: Protocol, seconds: float, candump: Path | None) -> dict[st
                     noise.send(frame)
                 wait_until(
                     lambda: bench.driver.health.snapshot().get(counter, 0) >= len(frames),
-                    "every replayed frame rejected",
+                    what="every replayed frame rejected",
                     timeout=60.0,
                 )
                 result["reject_frames_per_s"] = len(frames) / (time.perf_counter() - start)

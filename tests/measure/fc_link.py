@@ -16,8 +16,9 @@ from drivers.clock import SystemClock
 from drivers.fc.mavlink_fc import MavlinkFlightController
 from hal.settings import Fc
 from sim_hal.fc import SimFlightController, constant_turn
+from tests.support.links import SimLink, fc_driver_args
 
-WIRES = {"udp": "udpin", "tcp": "tcpin", "serial pty": "pty"}
+WIRES: dict[str, SimLink] = {"udp": "udpin", "tcp": "tcpin", "serial pty": "pty"}
 
 
 def _wait(predicate, timeout: float) -> float | None:  # type: ignore[no-untyped-def]
@@ -32,16 +33,7 @@ def _wait(predicate, timeout: float) -> float | None:  # type: ignore[no-untyped
 def measure(wire: str, seconds: float, settings: Fc) -> dict[str, float]:
     clock = SystemClock()
     sim = SimFlightController(constant_turn(clock, 0.0, 0.3), link=WIRES[wire], heartbeat_hz=1.0)
-    if wire == "serial pty":
-        args: dict[str, str | int] = {
-            "transport": "serial",
-            "device": str(sim.device),
-            "baud": 921600,
-        }
-    else:
-        transport = "udpout" if wire == "udp" else "tcp"
-        args = {"transport": transport, "host": "127.0.0.1", "port": int(sim.port or 0)}
-    fc = MavlinkFlightController(args, settings, clock)
+    fc = MavlinkFlightController(fc_driver_args(WIRES[wire], sim), settings, clock)
     try:
         first = _wait(lambda: fc.attitude() is not None, 10.0) or float("nan")
         start_count = fc.health.snapshot().get("attitude", 0)

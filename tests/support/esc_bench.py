@@ -9,9 +9,7 @@ supervisor does, until :meth:`EscBench.stop_loop`.
 from __future__ import annotations
 
 import threading
-import time
-from collections.abc import Callable
-from typing import Literal, TypeVar
+from typing import Literal
 
 from drivers.esc.can_esc_bus import CanEscBus
 from drivers.esc.can_link import BusOpener, CanLink, bus_opener
@@ -27,25 +25,6 @@ from sim_hal.esc.node import SimEscNode, SimEscParams
 from sim_hal.esc.vesc_node import SimVescNode
 
 Protocol = Literal["dronecan", "vesc"]
-T = TypeVar("T")
-
-
-class WaitTimeoutError(AssertionError):
-    """A polled condition did not come true before its deadline."""
-
-
-def wait_until(
-    probe: Callable[[], T], what: str, timeout: float = 5.0, interval: float = 0.01
-) -> T:
-    """Poll ``probe`` until it returns something truthy; WaitTimeoutError after ``timeout`` s."""
-    deadline = time.monotonic() + timeout
-    value = probe()
-    while not value:
-        if time.monotonic() >= deadline:
-            raise WaitTimeoutError(f"not within {timeout} s: {what} (last: {value!r})")
-        time.sleep(interval)
-        value = probe()
-    return value
 
 
 class EscBench:

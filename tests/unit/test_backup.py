@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
+from support.grids import perception
+from support.mission import MissionRig
 
 from hal.perception import Perception
-from hal.types import Attitude, MotionCommand, Pose, wrap_angle
 from rover_fw.config.schema import RoverConfig
 from statemachine.backup import BackUp, away_from
-from statemachine.mission import Mission
 from statemachine.settings import Trap
 from statemachine.table import HALTED, LOOK_AROUND, NAVIGATE, TRAPPED
 
@@ -50,66 +49,39 @@ def test_zero_distance_switches_it_off() -> None:
 
 
 # ---------------------------------------------------------------- in the mission
-def open_floor(stamp: float) -> Perception:
-    return Perception(
-        navigability=np.full((2, 3), 0.8),
-        target=np.full((2, 3), -0.5),
-        familiarity=np.zeros((2, 3)),
-        std=np.full((2, 3), 50.0),
-        stamp=stamp,
-    )
+def open_floor(rig: MissionRig) -> Perception:
+    return perception(rig.t, nav=0.8)
 
 
-class Rover:
-    """A mission on a kinematic stand-in that integrates its commands (0.1 s ticks)."""
+def new_rover(config: RoverConfig | None = None) -> MissionRig:
+    """A mission on open floor, started by the test at t = 0 (no idle tick first)."""
+    return MissionRig(config, view=open_floor, idle_ticks=0)
 
-    def __init__(self, config: RoverConfig | None = None) -> None:
-        self.mission = Mission(config or RoverConfig())
-        self.t = self.yaw = self.distance = 0.0
-        self.commands: list[MotionCommand] = []
 
-    def tick(self, halted: bool = False, move: bool = True) -> MotionCommand:
-        cmd = self.mission.last_command
-        self.t = round(self.t + 0.1, 9)
-        if move and not halted:
-            self.yaw = wrap_angle(self.yaw + cmd.yaw_rate * 0.1)
-            self.distance += math.hypot(cmd.vx, cmd.vy) * 0.1
-        pose = Pose(yaw=self.yaw, distance=self.distance, stamp=self.t)
-        att = Attitude(0.0, 0.0, self.yaw, cmd.yaw_rate, self.t)
-        out = self.mission.step(open_floor(self.t), pose, att, halted, now=self.t)
-        self.commands.append(out)
-        return out
+def navigating_forward(rover: MissionRig) -> None:
+    assert rover.mission.start(now=rover.t)
+    rover.until(NAVIGATE)
+    for _ in range(20):  # turn to C0, then drive
+        rover.tick()
+    assert rover.mission.last_command.vx > 0.3
 
-    def until(self, state: str, limit: int = 400, **kwargs: bool) -> None:
-        for _ in range(limit):
-            if self.mission.state == state:
+
+def bump(rover: MissionRig, times: int) -> None:
+    """Halted ``times`` times: 0.6 s each, driving 0.3 s between (resume, then two ticks)."""
+    for _ in range(times):
+        for _ in range(6):
+            rover.tick(halted=True)
+            if rover.mission.state == TRAPPED:
                 return
-            self.tick(**kwargs)
-        raise AssertionError(f"never reached {state}: {self.mission.history}")
-
-    def navigating_forward(self) -> None:
-        assert self.mission.start(now=self.t)
-        self.until(NAVIGATE)
-        for _ in range(20):  # turn to C0, then drive
-            self.tick()
-        assert self.mission.last_command.vx > 0.3
-
-    def bump(self, times: int) -> None:
-        """Halted ``times`` times: 0.6 s each, driving 0.3 s between (resume, then two ticks)."""
-        for _ in range(times):
-            for _ in range(6):
-                self.tick(halted=True)
-                if self.mission.state == TRAPPED:
-                    return
-            for _ in range(3):
-                self.tick()
+        for _ in range(3):
+            rover.tick()
 
 
 def test_bumping_into_an_obstacle_backs_away_then_looks_around() -> None:
-    rover = Rover()
-    rover.navigating_forward()
+    rover = new_rover()
+    navigating_forward(rover)
     blocked = rover.mission.last_command
-    rover.bump(3)
+    bump(rover, 3)
     trap = rover.mission.last_transition
     assert trap is not None and (trap.dest, trap.trigger) == (TRAPPED, "trap")
     assert "halted 3 times" in trap.reason
@@ -129,9 +101,9 @@ def test_bumping_into_an_obstacle_backs_away_then_looks_around() -> None:
 
 
 def test_a_halt_during_the_back_up_pauses_it_and_the_timeout_still_ends_it() -> None:
-    rover = Rover()
-    rover.navigating_forward()
-    rover.bump(3)
+    rover = new_rover()
+    navigating_forward(rover)
+    bump(rover, 3)
     for _ in range(round(RoverConfig().trap.settle_s / 0.1) + 1):
         rover.tick()
     assert rover.mission.backup.active and rover.tick().vx < 0
@@ -144,8 +116,8 @@ def test_a_halt_during_the_back_up_pauses_it_and_the_timeout_still_ends_it() -> 
 
 
 def test_a_trap_without_halts_does_not_back_up() -> None:
-    rover = Rover()
-    rover.navigating_forward()
+    rover = new_rover()
+    navigating_forward(rover)
     rover.until(TRAPPED, move=False)  # the wheels spin in place: the distance rule
     assert "travelled" in rover.mission.last_transition.reason  # type: ignore[union-attr]
     rover.until(LOOK_AROUND, limit=10)
@@ -154,8 +126,8 @@ def test_a_trap_without_halts_does_not_back_up() -> None:
 
 
 def test_back_up_off_recovers_as_before() -> None:
-    rover = Rover(RoverConfig(trap=Trap(backup_distance_m=0.0)))
-    rover.navigating_forward()
-    rover.bump(3)
+    rover = new_rover(RoverConfig(trap=Trap(backup_distance_m=0.0)))
+    navigating_forward(rover)
+    bump(rover, 3)
     rover.until(LOOK_AROUND, limit=20)
     assert all(c.vx == 0.0 and c.vy == 0.0 for c in rover.commands[-5:])

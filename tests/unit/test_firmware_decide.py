@@ -5,101 +5,36 @@ No threads: the decision stage (``Firmware._decide``) is called by hand with fak
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
 import pytest
+from support import (
+    FakeCamera,
+    FakeEsc,
+    FakeFc,
+    FakeLidar,
+    ManualClock,
+    ScriptedPerception,
+    perception,
+)
 
-from hal.interfaces import Camera, Clock, EscBus, FlightController, Lidar
 from hal.perception import Perception
-from hal.types import Attitude, EscTelemetry, Frame, ImuSample, LaserScan, MotionCommand
+from hal.types import MotionCommand
 from rover_fw.config.schema import RoverConfig
 from rover_fw.runtime.devices import DeviceSet
 from rover_fw.runtime.firmware import Firmware
 
 
-class Clock0(Clock):
-    def __init__(self) -> None:
-        self.t = 50.0
-
-    def now(self) -> float:
-        return self.t
-
-    def sleep(self, seconds: float) -> None:
-        self.t += seconds
-
-
-class Esc(EscBus):
-    def send(self, command: object) -> None:
-        pass
-
-    def telemetry(self) -> tuple[EscTelemetry | None, ...]:
-        return (None, None, None, None)
-
-    def close(self) -> None:
-        pass
-
-
-class Fc(FlightController):
-    def attitude(self) -> Attitude | None:
-        return None
-
-    def imu(self) -> ImuSample | None:
-        return None
-
-    def link_ok(self) -> bool:
-        return True
-
-    def close(self) -> None:
-        pass
-
-
-class NoCamera(Camera):
-    def read(self, timeout: float = 1.0) -> Frame | None:
-        return None
-
-    def close(self) -> None:
-        pass
-
-
-class Room(Lidar):
+def room(clock: ManualClock) -> FakeLidar:
     """Walls 5 m away, one return 0.8 m straight ahead, a nearer one 0.5 m to the left."""
-
-    def __init__(self, clock: Clock0) -> None:
-        super().__init__()
-        self.clock = clock
-
-    def scan(self) -> LaserScan | None:
-        angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
-        ranges = np.full(360, 5.0)
-        ranges[180] = 0.8  # angle 0: straight ahead
-        ranges[270] = 0.5  # +90 deg: beside
-        return LaserScan(angles, ranges, self.clock.t)
-
-    def close(self) -> None:
-        pass
+    return FakeLidar(clock, obstacles=[(0.8, 0.0), (0.0, 0.5)])
 
 
-class Unused:
-    """Perception source of a pipeline never started: the tests call the decision stage."""
-
-    def preprocess(self, frame: Frame) -> Frame:
-        return frame
-
-    def infer(self, tiles: Frame) -> Frame:
-        return tiles
-
-    def correlate(self, embedded: Frame) -> Perception:
-        raise AssertionError("the pipeline is not running in these tests")
-
-    def reset_mission(self) -> None:
-        pass
-
-
-def firmware() -> tuple[Firmware, Clock0, list[MotionCommand]]:
-    clock = Clock0()
-    devices = DeviceSet(clock=clock, esc=Esc(), fc=Fc(), camera=NoCamera(), lidar=Room(clock))
-    fw = Firmware(RoverConfig(), devices, Unused(), target="bear", gcs=False)
+def firmware() -> tuple[Firmware, ManualClock, list[MotionCommand]]:
+    """Devices that have reported nothing but the LiDAR; the pipeline is never started."""
+    clock = ManualClock(50.0)
+    devices = DeviceSet(
+        clock=clock, esc=FakeEsc(), fc=FakeFc(), camera=FakeCamera(), lidar=room(clock)
+    )
+    fw = Firmware(RoverConfig(), devices, ScriptedPerception(), target="bear", gcs=False)
     submitted: list[MotionCommand] = []
     real = fw.supervisor.submit
     fw.supervisor.submit = lambda c: submitted.append(c) or real(c)  # type: ignore[method-assign]
@@ -107,8 +42,7 @@ def firmware() -> tuple[Firmware, Clock0, list[MotionCommand]]:
 
 
 def seen(stamp: float) -> Perception:
-    ones = np.ones((2, 3))
-    return Perception(ones * 0.8, -0.5 * ones, 0 * ones, 40 * ones, stamp=stamp)
+    return perception(stamp, nav=0.8, std=40.0)
 
 
 def test_a_frame_older_than_the_watchdog_timeout_still_drives() -> None:

@@ -3,60 +3,24 @@
 from __future__ import annotations
 
 import socket
-import threading
-import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from support import wait_until
+from support.gcs import FakeFirmware
 
 from hal.perception import Perception
-from hal.types import Attitude, EscTelemetry, MotionCommand, Pose
+from hal.types import Attitude, EscTelemetry, Pose
 from rover_fw.config.schema import Gcs
-from rover_fw.runtime.gcs.link import GcsCallbacks, GcsLink
+from rover_fw.runtime.gcs.link import GcsLink
 from rover_fw.runtime.gcs.modes import CUSTOM_MODE, GcsMode
 from rover_fw.runtime.gcs.signing import key_from_passphrase
 from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
 
-DEADLINE_S = 10.0  # generous bound for anything to arrive on loopback; never a timing check
 KEY = key_from_passphrase("rover-fw test key")
-
-
-@dataclass
-class FakeFirmware:
-    """The firmware side: a state the callbacks change and a snapshot provider."""
-
-    snapshot: TelemetrySnapshot = field(default_factory=TelemetrySnapshot)
-    manual: list[MotionCommand] = field(default_factory=list)
-    modes: list[GcsMode] = field(default_factory=list)
-    estops: int = 0
-    refuse_auto: bool = False
-    lock: threading.Lock = field(default_factory=threading.Lock)
-
-    def provide(self) -> TelemetrySnapshot:
-        with self.lock:
-            return self.snapshot
-
-    def set(self, **changes: object) -> None:
-        with self.lock:
-            self.snapshot = replace(self.snapshot, **changes)
-
-    def request_mode(self, mode: GcsMode) -> bool:
-        self.modes.append(mode)
-        if mode is GcsMode.AUTO and self.refuse_auto:
-            return False
-        self.set(state={"manual": "manual", "hold": "halted", "auto": "navigate"}[mode])
-        return True
-
-    def estop(self) -> None:
-        self.estops += 1
-        self.set(state="halted", moving=False)
-
-    def callbacks(self) -> GcsCallbacks:
-        return GcsCallbacks(self.request_mode, self.estop, self.manual.append)
 
 
 class Peer:
@@ -81,30 +45,28 @@ class Peer:
                     self.seen.append(msg)
             data = self.conn.recv()
 
+    def take(
+        self, kind: str, pred: Callable[[mavlink.MAVLink_message], bool] = lambda m: True
+    ) -> mavlink.MAVLink_message | None:
+        """The first ``kind`` message seen so far matching ``pred``, consumed; others stay."""
+        self.poll()
+        for i, msg in enumerate(self.seen):
+            if msg.get_type() == kind and pred(msg):
+                del self.seen[i]
+                return msg
+        return None
+
     def wait(
         self, kind: str, pred: Callable[[mavlink.MAVLink_message], bool] = lambda m: True
     ) -> mavlink.MAVLink_message:
-        end = time.monotonic() + DEADLINE_S
-        while time.monotonic() < end:
-            self.poll()
-            for i, msg in enumerate(self.seen):
-                if msg.get_type() == kind and pred(msg):
-                    del self.seen[i]  # consumed; others stay for later waits
-                    return msg
-            time.sleep(0.005)
-        raise AssertionError(f"no {kind} matching within {DEADLINE_S} s")
+        return wait_until(
+            lambda: self.take(kind, pred),
+            what=f"a {kind} that matches",
+            interval=0.005,
+        )
 
     def close(self) -> None:
         self.conn.close()
-
-
-def wait_until(pred: Callable[[], bool], what: str) -> None:
-    end = time.monotonic() + DEADLINE_S
-    while time.monotonic() < end:
-        if pred():
-            return
-        time.sleep(0.005)
-    raise AssertionError(f"{what} did not happen within {DEADLINE_S} s")
 
 
 @pytest.fixture
@@ -146,7 +108,7 @@ def test_heartbeat_is_a_ground_rover_with_the_state_as_custom_mode(rig, firmware
     assert hb.system_status == mavlink.MAV_STATE_ACTIVE
     text = peer.wait("STATUSTEXT", lambda m: "navigate" in m.text)
     assert text.text == "state idle -> navigate"
-    wait_until(lambda: link.gcs_heartbeat_age() is not None, "GCS heartbeat noticed")
+    wait_until(lambda: link.gcs_heartbeat_age() is not None, what="GCS heartbeat noticed")
 
 
 def test_telemetry_heading_position_battery_rpm_obstacle_scores(rig, firmware) -> None:
@@ -179,11 +141,14 @@ def test_telemetry_heading_position_battery_rpm_obstacle_scores(rig, firmware) -
     assert not status.onboard_control_sensors_health & lidar_bit
     assert status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_AHRS
     values: dict[str, float] = {}
-    end = time.monotonic() + DEADLINE_S
     wanted = {"rpm_fl", "rpm_rr", "obstacle_m", "nav_1_2", "tgt_0_1", "fam_1_0"}
-    while not wanted <= values.keys() and time.monotonic() < end:
-        msg = peer.wait("NAMED_VALUE_FLOAT")
-        values[msg.name] = msg.value
+
+    def named_values() -> bool:
+        while (msg := peer.take("NAMED_VALUE_FLOAT")) is not None:
+            values[msg.name] = msg.value
+        return wanted <= values.keys()
+
+    wait_until(named_values, what=f"NAMED_VALUE_FLOAT {sorted(wanted)}")
     assert values["rpm_fl"] == 100.0 and values["rpm_rr"] == -400.0
     assert values["obstacle_m"] == 1.25
     assert values["nav_1_2"] == pytest.approx(0.5)
@@ -222,26 +187,26 @@ def test_manual_control_only_in_manual_mode_and_deadman(rig, firmware) -> None:
     link, peer = rig
     peer.wait("HEARTBEAT")
     peer.mav.manual_control_send(1, 1000, 0, 32767, 0, 0)
-    wait_until(lambda: link.health.snapshot().get("manual_refused") == 1, "refusal counted")
+    wait_until(lambda: link.health.snapshot().get("manual_refused") == 1, what="refusal counted")
     peer.wait("STATUSTEXT", lambda m: "not manual" in m.text)
-    assert firmware.manual == [] and link.manual_command().is_zero()
+    assert firmware.commands == [] and link.manual_command().is_zero()
 
     firmware.set(state="manual")
     peer.mav.manual_control_send(1, 1000, -500, 32767, 250, 0)
-    wait_until(lambda: len(firmware.manual) == 1, "manual command delivered")
-    cmd = firmware.manual[0]
+    wait_until(lambda: len(firmware.commands) == 1, what="manual command delivered")
+    cmd = firmware.commands[0]
     assert (cmd.vx, cmd.vy, cmd.yaw_rate) == pytest.approx((0.5, 0.25, -0.25))
     assert link.manual_command(cmd.stamp + 0.1) == cmd
     assert link.manual_command(cmd.stamp + 0.6).is_zero()  # older than 0.5 s reads zero
-    wait_until(lambda: len(firmware.manual) == 2, "deadman pushes a zero")
-    assert firmware.manual[1].is_zero()
+    wait_until(lambda: len(firmware.commands) == 2, what="deadman pushes a zero")
+    assert firmware.commands[1].is_zero()
     assert link.health.snapshot()["manual_timeout"] == 1
 
     peer.mav.manual_control_send(1, 2000, 0, 0, 0, 0)  # out of range: refused, counted
     peer.mav.manual_control_send(2, 500, 0, 0, 0, 0)  # another system's
-    wait_until(lambda: link.health.snapshot().get("other_target") == 1, "other target counted")
-    wait_until(lambda: link.health.snapshot().get("manual_out_of_range") == 1, "range counted")
-    assert len(firmware.manual) == 2
+    wait_until(lambda: link.health.snapshot().get("other_target") == 1, what="other target counted")
+    wait_until(lambda: link.health.snapshot().get("manual_out_of_range") == 1, what="range counted")
+    assert len(firmware.commands) == 2
 
 
 def test_estop_by_disarm_zeroes_and_acks(rig, firmware) -> None:
@@ -249,12 +214,12 @@ def test_estop_by_disarm_zeroes_and_acks(rig, firmware) -> None:
     peer.wait("HEARTBEAT")
     firmware.set(state="manual", moving=True)
     peer.mav.manual_control_send(1, 800, 0, 32767, 0, 0)
-    wait_until(lambda: len(firmware.manual) == 1, "manual command delivered")
+    wait_until(lambda: len(firmware.commands) == 1, what="manual command delivered")
     peer.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
     ack = peer.wait("COMMAND_ACK")
     assert (ack.command, ack.result) == (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
     assert firmware.estops == 1
-    assert firmware.manual[-1].is_zero() and link.manual_command().is_zero()
+    assert firmware.commands[-1].is_zero() and link.manual_command().is_zero()
     peer.wait("STATUSTEXT", lambda m: "E-STOP" in m.text)
     peer.wait("HEARTBEAT", lambda m: m.custom_mode == CUSTOM_MODE["halted"])
     peer.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
@@ -276,8 +241,8 @@ def test_garbage_is_counted_and_the_link_keeps_working(rig, firmware) -> None:
             good[:5],
         ):
             raw.sendto(junk, ("127.0.0.1", port))
-    wait_until(lambda: link.health.snapshot().get("truncated", 0) >= 2, "truncations counted")
-    wait_until(lambda: link.health.snapshot().get("malformed", 0) >= 2, "garbage counted")
+    wait_until(lambda: link.health.snapshot().get("truncated", 0) >= 2, what="truncations counted")
+    wait_until(lambda: link.health.snapshot().get("malformed", 0) >= 2, what="garbage counted")
     peer.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0)
     assert peer.wait("COMMAND_ACK").result == mavlink.MAV_RESULT_ACCEPTED
     assert firmware.snapshot.state == "manual"
@@ -303,7 +268,7 @@ def test_supervisor_trip_and_provider_faults(rig, firmware) -> None:
         raise RuntimeError("odometry not ready")
 
     link._telemetry = broken  # the provider failing must not stop the link
-    wait_until(lambda: link.health.snapshot().get("telemetry_error", 0) >= 2, "faults counted")
+    wait_until(lambda: link.health.snapshot().get("telemetry_error", 0) >= 2, what="faults counted")
     assert "odometry not ready" in (link.health.last_error or "")
     link._telemetry = firmware.provide
     peer.wait("HEARTBEAT")
@@ -337,8 +302,10 @@ def test_signing_rejects_unsigned_and_wrongly_signed_commands(firmware) -> None:
         assert hb.get_signed() and hb.get_link_id() == 3
         unsigned.mav.set_mode_send(1, flag, 0)
         wrong.mav.set_mode_send(1, flag, 0)
-        wait_until(lambda: link.health.snapshot().get("unsigned_rejected", 0) >= 2, "unsigned")
-        wait_until(lambda: link.health.snapshot().get("bad_signature", 0) >= 2, "bad signatures")
+        wait_until(lambda: link.health.snapshot().get("unsigned_rejected", 0) >= 2, what="unsigned")
+        wait_until(
+            lambda: link.health.snapshot().get("bad_signature", 0) >= 2, what="bad signatures"
+        )
         assert firmware.modes == []
         good.mav.set_mode_send(1, flag, 0)
         ack = good.wait("COMMAND_ACK")

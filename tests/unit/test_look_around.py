@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import perception
 
 from hal.perception import Perception
 from hal.types import wrap_angle
@@ -42,14 +43,7 @@ def frame(
 ) -> Perception:
     looks = [wrap_angle(heading + b) for b in column_bearings(3, HFOV)]
     row = lambda f, default: [f(h) if f else default for h in looks]  # noqa: E731
-    two = lambda v: np.array([v, v], dtype=float)  # noqa: E731
-    return Perception(
-        navigability=two(row(nav, 0.0)),
-        target=two(row(target, -0.5)),
-        familiarity=two(row(fam, 0.0)),
-        std=np.full((2, 3), 50.0),
-        stamp=stamp,
-    )
+    return perception(stamp, nav=row(nav, 0.0), target=row(target, -0.5), fam=row(fam, 0.0))
 
 
 def scan_world(

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from support import perception
 
 from hal.kinematics import Drive
 from hal.perception import Perception
@@ -26,14 +27,8 @@ def grid(
     nav: list[float], fam: list[float] | None = None, std: list[float] | None = None
 ) -> Perception:
     """A 2x3 frame whose near and far rows carry the same per-column values."""
-    rows = lambda v: np.array([v, v], dtype=float)  # noqa: E731
-    nav_g = rows(nav)
-    return Perception(
-        navigability=nav_g,
-        target=np.full(nav_g.shape, -0.5),
-        familiarity=rows(fam) if fam is not None else np.zeros(nav_g.shape),
-        std=rows(std) if std is not None else np.full(nav_g.shape, 50.0),
-        stamp=1.0,
+    return perception(
+        1.0, nav=nav, fam=0.0 if fam is None else fam, std=50.0 if std is None else std
     )
 
 

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from polling import wait_until
+from support import wait_until
 
 from drivers.clock import SystemClock
 from hal.types import Frame
@@ -85,7 +85,7 @@ def test_concurrent_mode_drops_stale_frames_and_delivers_in_order() -> None:
         "concurrent",
     )
     with pipe:
-        assert wait_until(lambda: len(delivered) >= 20, timeout=10.0)
+        wait_until(lambda: len(delivered) >= 20, timeout=10.0, what="20 packets delivered")
     seqs = [p.seq for p in delivered]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
     assert pipe.dropped()["inference"] > 0  # the slow stage skipped stale frames
@@ -106,7 +106,7 @@ def test_sequential_mode_runs_one_stage_at_a_time() -> None:
         "sequential",
     )
     with pipe:
-        assert wait_until(lambda: len(delivered) >= 10, timeout=10.0)
+        wait_until(lambda: len(delivered) >= 10, timeout=10.0, what="10 packets delivered")
     assert tracker.max_active == 1
     assert sum(pipe.dropped().values()) == 0
     seqs = [p.seq for p in delivered]
@@ -129,8 +129,10 @@ def test_a_failing_stage_drops_that_frame_and_the_pipeline_goes_on(mode: str) ->
         mode,  # type: ignore[arg-type]
     )
     with pipe:
-        assert wait_until(
-            lambda: len(delivered) >= 10 and pipe.stats["preprocess"].failed >= 3, timeout=10.0
+        wait_until(
+            lambda: len(delivered) >= 10 and pipe.stats["preprocess"].failed >= 3,
+            timeout=10.0,
+            what="10 packets delivered past 3 failed preprocess calls",
         )
     assert all(p.seq % 3 for p in delivered)
     assert "bad tile" in (pipe.stats["preprocess"].last_error or "")

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
+from support import ManualClock, wait_until
 
-from hal.interfaces import Clock
 from hal.perception import Perception
 from hal.types import ColorOrder, Frame, LaserScan, MotionCommand, Pose, WheelCommand
 from rover_fw.config.schema import Recorder as RecorderSettings
@@ -33,16 +33,9 @@ REPO = Path(__file__).resolve().parents[2]
 FAST = RecorderSettings(flush_interval_s=0.05, fsync=False, chunk_size_bytes=2048)
 
 
-class StepClock(Clock):
-    def __init__(self) -> None:
-        self.t = 50.0
-
-    def now(self) -> float:
-        self.t += 0.001
-        return self.t
-
-    def sleep(self, seconds: float) -> None:
-        self.t += seconds
+def step_clock() -> ManualClock:
+    """Log times that rise by 1 ms on every read, as the recorder's stamps must."""
+    return ManualClock(50.0, step=0.001)
 
 
 def _image(seed: int = 0) -> np.ndarray:
@@ -95,7 +88,7 @@ def _assert_same(a: object, b: object) -> None:
 
 
 def _write(path: Path, items: list[object], settings: RecorderSettings = FAST) -> Recorder:
-    rec = Recorder(path, settings, StepClock(), config=RoverConfig())
+    rec = Recorder(path, settings, step_clock(), config=RoverConfig())
     for item in items:
         assert rec.record(item)
     rec.close()
@@ -160,7 +153,7 @@ def test_lidar_no_return_is_null_and_even_spacing_is_foxglove_style(tmp_path: Pa
 
 
 def test_several_threads_record_at_once_without_losing_order(tmp_path: Path) -> None:
-    rec = Recorder(tmp_path / "m.mcap", FAST, StepClock())
+    rec = Recorder(tmp_path / "m.mcap", FAST, step_clock())
 
     def worker(k: int) -> None:
         for i in range(150):
@@ -181,7 +174,7 @@ def test_several_threads_record_at_once_without_losing_order(tmp_path: Path) -> 
 
 def test_recording_never_blocks_drops_are_counted(tmp_path: Path) -> None:
     settings = RecorderSettings(queue_size=8, max_pending_frames=2, fsync=False)
-    rec = Recorder(tmp_path / "m.mcap", settings, StepClock())
+    rec = Recorder(tmp_path / "m.mcap", settings, step_clock())
     gate = threading.Event()
     real = rec._writer.add_message
 
@@ -203,7 +196,7 @@ def test_recording_never_blocks_drops_are_counted(tmp_path: Path) -> None:
 
 
 def test_bad_input_is_counted_not_raised(tmp_path: Path) -> None:
-    rec = Recorder(tmp_path / "m.mcap", FAST, StepClock())
+    rec = Recorder(tmp_path / "m.mcap", FAST, step_clock())
     assert rec.record("a string") is False
     bad_scan = LaserScan(np.array([np.nan, 0.1]), np.array([1.0, 1.0]), 1.0)
     assert rec.scan(bad_scan)  # accepted on the caller's side, rejected by the writer
@@ -222,8 +215,8 @@ def test_bad_input_is_counted_not_raised(tmp_path: Path) -> None:
 
 def test_for_mission_names_a_new_file_per_mission(tmp_path: Path) -> None:
     config = RoverConfig()
-    a = Recorder.for_mission(config, StepClock(), name="a brown teddy bear!", folder=tmp_path)
-    b = Recorder.for_mission(config, StepClock(), name="a brown teddy bear!", folder=tmp_path)
+    a = Recorder.for_mission(config, step_clock(), name="a brown teddy bear!", folder=tmp_path)
+    b = Recorder.for_mission(config, step_clock(), name="a brown teddy bear!", folder=tmp_path)
     a.close()
     b.close()
     assert a.path != b.path
@@ -302,7 +295,7 @@ def test_not_an_mcap_file_and_an_empty_file_are_named(tmp_path: Path) -> None:
 
 
 def test_an_undecodable_message_is_skipped_and_named(tmp_path: Path) -> None:
-    rec = Recorder(tmp_path / "m.mcap", FAST, StepClock())
+    rec = Recorder(tmp_path / "m.mcap", FAST, step_clock())
     rec._writer.add_message(rec._channels["/command/motion"], 1, b'{"vx": "fast"}', 1)
     rec.motion(MotionCommand(stamp=3.0))
     rec.close()
@@ -340,15 +333,17 @@ def test_a_recording_killed_mid_mission_keeps_everything_flushed(tmp_path: Path)
     )
     assert child.stdout is not None
     flushed: list[int] = []
-    deadline = time.monotonic() + 60
+
+    def four_flushes() -> bool:
+        ready, _, _ = select.select([child.stdout], [], [], 0.1)
+        if ready:
+            line = child.stdout.readline()  # type: ignore[union-attr]
+            assert line, f"the child exited early; flushed {flushed}"
+            flushed.append(int(line))
+        return len([n for n in flushed if n > 0]) >= 4
+
     try:
-        while len([n for n in flushed if n > 0]) < 4 and time.monotonic() < deadline:
-            ready, _, _ = select.select([child.stdout], [], [], 1.0)
-            if ready:
-                line = child.stdout.readline()
-                if not line:
-                    break
-                flushed.append(int(line))
+        wait_until(four_flushes, what="four non-empty flushes from the child", timeout=60.0)
         time.sleep(0.03)  # land between flushes, while chunks are being written
     finally:
         child.send_signal(signal.SIGKILL)

@@ -16,31 +16,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support.mission import MissionRig
 
-from hal.interfaces import Clock
 from hal.perception import Perception
-from hal.types import Attitude, MotionCommand, Pose, wrap_angle
+from hal.types import MotionCommand, wrap_angle
 from rover_fw.config.schema import RoverConfig
 from rover_fw.runtime.look_around_plot import plot_look_around
 from statemachine.angles import column_bearings, difference
-from statemachine.mission import Mission
 from statemachine.settings import Ablation
 from statemachine.table import DONE, FAILED, HALTED, LOOK_AROUND, NAVIGATE, TRAPPED
 
 Point = tuple[float, float]
 Wall = tuple[Point, Point]
 DT = 0.1
-
-
-class FakeClock(Clock):
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def now(self) -> float:
-        return self.t
-
-    def sleep(self, seconds: float) -> None:
-        self.t = round(self.t + seconds, 9)
 
 
 def box(x0: float, y0: float, x1: float, y1: float) -> list[Wall]:
@@ -125,47 +113,31 @@ class World:
         self.trail.append((self.x, self.y))
 
 
-class Run:
-    """World + mission + fake clock; frames every second tick, captured one tick before delivery."""
+class SlowPipeline:
+    """5 Hz perception with 0.1 s latency: captured on even ticks, delivered on the next."""
 
-    def __init__(self, world: World, config: RoverConfig | None = None) -> None:
+    def __init__(self, world: World) -> None:
         self.world = world
-        self.clock = FakeClock()
-        self.mission = Mission(config or RoverConfig(), self.clock)
-        self.ticks = 0
-        self.halted = False
-        self._pending: Perception | None = None
-        self.tick()
+        self.pending: Perception | None = None
 
-    def tick(self) -> MotionCommand:
-        w, t = self.world, self.clock.now()
-        deliver = self._pending if self.ticks % 2 == 1 else None
-        if self.ticks % 2 == 0:
-            self._pending = w.perceive(t)
-        pose = Pose(x=w.x, y=w.y, yaw=w.yaw, distance=w.distance, stamp=t)
-        attitude = Attitude(0.0, 0.0, w.yaw, 0.0, t)
-        cmd = self.mission.step(deliver, pose, attitude, self.halted)
-        w.move(cmd, DT)
-        self.clock.sleep(DT)
-        self.ticks += 1
-        return cmd
+    def __call__(self, rig: MissionRig) -> Perception | None:
+        if round(rig.t / DT) % 2 == 0:
+            self.pending = self.world.perceive(rig.t)
+            return None
+        frame, self.pending = self.pending, None
+        return frame
 
-    def until(self, predicate: object, seconds: float) -> None:
-        for _ in range(round(seconds / DT)):
-            if predicate(self):  # type: ignore[operator]
-                return
-            self.tick()
-        raise AssertionError(f"not reached in {seconds} s: {self.mission.history}")
 
-    def triggers(self) -> list[str]:
-        return [r.trigger for r in self.mission.history]
+def run_in(world: World, config: RoverConfig | None = None) -> MissionRig:
+    """The mission driving the rover through ``world``, seeing it through a slow pipeline."""
+    return MissionRig(config, world=world, view=SlowPipeline(world), dt=DT)
 
 
 def degrees_between(a: float, b: float) -> float:
     return abs(math.degrees(difference(a, b)))
 
 
-def keep_plot(run: Run, name: str, title: str, tmp_path: Path) -> Path:
+def keep_plot(run: MissionRig, name: str, title: str, tmp_path: Path) -> Path:
     result = run.mission.last_look_around
     assert result is not None
     folder = Path(os.environ.get("ROVER_FW_PLOT_DIR", tmp_path))
@@ -181,21 +153,21 @@ def dead_end() -> World:
 
 
 def test_dead_end_is_trapped_and_a_look_around_finds_a_new_heading(tmp_path: Path) -> None:
-    run = Run(dead_end())
+    run = run_in(dead_end())
     assert run.mission.start()
-    run.until(lambda r: r.mission.state == NAVIGATE, 15)
+    run.until(NAVIGATE, seconds=15)
     first_goal = run.mission.heading_goal
     assert first_goal is not None and degrees_between(first_goal, 0.0) < 25  # the long way
 
-    run.until(lambda r: r.mission.state == TRAPPED, 60)
+    run.until(TRAPPED, seconds=60)
     trap = run.mission.last_transition
     assert trap is not None and trap.trigger == "trap" and "travelled" in trap.reason
     assert run.world.x > 4.0  # it drove into the dead end
     trap_heading = run.world.yaw
     assert degrees_between(trap_heading, 0.0) < 30
 
-    run.until(lambda r: r.mission.state == LOOK_AROUND, 2)
-    run.until(lambda r: r.mission.state == NAVIGATE, 15)
+    run.until(LOOK_AROUND, seconds=2)
+    run.until(NAVIGATE, seconds=15)
     result = run.mission.last_look_around
     assert result is not None and result.complete
     assert result.trap_heading == pytest.approx(trap_heading, abs=0.05)
@@ -211,10 +183,10 @@ def test_dead_end_is_trapped_and_a_look_around_finds_a_new_heading(tmp_path: Pat
 
 
 def test_without_look_around_the_dead_end_fails_the_mission() -> None:
-    run = Run(dead_end(), RoverConfig(ablation=Ablation(look_around=False)))
+    run = run_in(dead_end(), RoverConfig(ablation=Ablation(look_around=False)))
     run.world.yaw = 0.0
     run.mission.start()
-    run.until(lambda r: r.mission.state == FAILED, 60)
+    run.until(FAILED, seconds=60)
     assert run.triggers() == ["start", "trap", "recover"]
     assert run.mission.outcome is not None and "recovering from trap" in run.mission.outcome
 
@@ -222,9 +194,9 @@ def test_without_look_around_the_dead_end_fails_the_mission() -> None:
 # ---------------------------------------------------------------- target during look-around
 def test_target_seen_during_look_around_is_locked_and_reached(tmp_path: Path) -> None:
     target = (3.0 * math.cos(math.radians(120)), 3.0 * math.sin(math.radians(120)))
-    run = Run(World(walls=box(-5, -5, 5, 5), target=target))
+    run = run_in(World(walls=box(-5, -5, 5, 5), target=target))
     assert run.mission.start()
-    run.until(lambda r: r.mission.state != LOOK_AROUND, 15)
+    run.until(lambda r: r.state != LOOK_AROUND, seconds=15)
     spot = run.mission.last_transition
     assert spot is not None and spot.trigger == "spot" and "during look-around" in spot.reason
     assert spot.time > 1.0  # not at the start: it came into view as the rover turned
@@ -234,7 +206,7 @@ def test_target_seen_during_look_around_is_locked_and_reached(tmp_path: Path) ->
     assert degrees_between(result.candidates[0].heading, math.radians(120)) < 30
     keep_plot(run, "look_around_target.png", "target seen during the initial look-around", tmp_path)
 
-    run.until(lambda r: r.mission.state == DONE, 30)
+    run.until(DONE, seconds=30)
     assert run.triggers() == ["start", "spot", "succeed"]
     rng = math.hypot(target[0] - run.world.x, target[1] - run.world.y)
     assert rng <= 1.6 and run.world.distance > 1.0
@@ -247,9 +219,9 @@ def corridor() -> World:
 
 
 def test_halt_and_resume_mid_navigation() -> None:
-    run = Run(corridor())
+    run = run_in(corridor())
     run.mission.start()
-    run.until(lambda r: r.mission.state == NAVIGATE, 15)
+    run.until(NAVIGATE, seconds=15)
     for _ in range(30):
         run.tick()
     assert run.mission.state == NAVIGATE and run.mission.last_command.vx > 0.3
@@ -285,14 +257,14 @@ def test_halt_and_resume_mid_navigation() -> None:
 
 
 def test_halt_held_too_long_is_a_trap_and_the_rover_turns_elsewhere() -> None:
-    run = Run(corridor())
+    run = run_in(corridor())
     run.mission.start()
-    run.until(lambda r: r.mission.state == NAVIGATE, 15)
+    run.until(NAVIGATE, seconds=15)
     for _ in range(20):
         run.tick()
     run.halted = True  # something stands in the way and stays there
-    run.until(lambda r: r.mission.state == TRAPPED, 5)
+    run.until(TRAPPED, seconds=5)
     assert "proximity halt asserted" in run.mission.history[-1].reason
     run.halted = False
-    run.until(lambda r: r.mission.state == LOOK_AROUND, 2)
+    run.until(LOOK_AROUND, seconds=2)
     assert run.triggers()[-3:] == ["halt", "trap", "recover"]

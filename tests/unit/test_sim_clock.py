@@ -6,7 +6,7 @@ import threading
 from collections.abc import Iterator
 
 import pytest
-from polling import wait_until
+from support import wait_until
 
 from hal.registry import build_device
 from rover_fw.config import load_config_text
@@ -49,7 +49,9 @@ def test_driven_sleep_waits_for_the_driver() -> None:
     woke: list[float] = []
     sleeper = threading.Thread(target=lambda: (clock.sleep(1.0), woke.append(clock.now())))
     sleeper.start()
-    assert wait_until(lambda: clock.waiting == 1, timeout=5.0)
+    wait_until(
+        lambda: clock.waiting == 1, timeout=5.0, what="the sleeper to block on the sim clock"
+    )
     for _ in range(5):
         clock.advance(0.1)
     assert not woke  # only 0.5 s of simulated time so far
@@ -75,7 +77,9 @@ def test_detach_releases_sleepers_into_free_running() -> None:
     done = threading.Event()
     sleeper = threading.Thread(target=lambda: (clock.sleep(3.0), done.set()))
     sleeper.start()
-    assert wait_until(lambda: clock.waiting == 1, timeout=5.0)
+    wait_until(
+        lambda: clock.waiting == 1, timeout=5.0, what="the sleeper to block on the sim clock"
+    )
     clock.detach()
     sleeper.join(5.0)
     assert done.is_set() and clock.now() == pytest.approx(3.0) and clock.stalls == 0

@@ -10,14 +10,16 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.clock import ManualClock
+from support.grids import perception
+from support.mission import FrameSource, MissionRig
 
-from hal.interfaces import Clock
 from hal.perception import Perception
 from hal.settings import Geometry
 from hal.types import Attitude, MotionCommand, Pose, wrap_angle
 from rover_fw.config.schema import RoverConfig
 from statemachine.angles import column_bearings, difference
-from statemachine.machine import MissionMachine, TransitionRecord
+from statemachine.machine import MissionMachine
 from statemachine.mission import Mission
 from statemachine.settings import Ablation, Limits, Mixer
 from statemachine.table import (
@@ -46,138 +48,73 @@ def frame(
     far_target: float = -0.5,
     fam: np.ndarray | None = None,
 ) -> Perception:
-    target = np.array([[-0.5, near_target, -0.5], [-0.5, far_target, -0.5]])
-    return Perception(
-        navigability=np.full((2, 3), nav),
-        target=target,
-        familiarity=np.zeros((2, 3)) if fam is None else fam,
-        std=np.full((2, 3), 50.0),
-        stamp=stamp,
-    )
+    """Free floor with the target scores of the centre column given."""
+    target = [[-0.5, near_target, -0.5], [-0.5, far_target, -0.5]]
+    return perception(stamp, nav=nav, target=target, fam=0.0 if fam is None else fam)
 
 
-FrameSource = Callable[["Rig"], Perception | None]
-
-
-class Rig:
-    """A mission with a kinematic stand-in for the rover: integrates the commands it returns."""
-
-    def __init__(self, config: RoverConfig | None = None, **kwargs: Any) -> None:
-        self.records: list[TransitionRecord] = []
-        self.mission = Mission(config or RoverConfig(), listener=self.records.append, **kwargs)
-        self.t, self.yaw, self.distance = 0.0, 0.0, 0.0
-        self.dt = 0.1
-        self.tick(None)
-
-    @property
-    def state(self) -> str:
-        return self.mission.state
-
-    def tick(
-        self,
-        source: FrameSource | Perception | None = "free",
-        *,
-        halted: bool = False,  # type: ignore[assignment]
-        move: bool = True,
-        forward_range: float | None = None,
-    ) -> MotionCommand:
-        cmd = self.mission.last_command
-        self.t = round(self.t + self.dt, 9)
-        if move:
-            self.yaw += cmd.yaw_rate * self.dt
-            self.distance += math.hypot(cmd.vx, cmd.vy) * self.dt
-        if source == "free":
-            p: Perception | None = frame(self.t)
-        elif callable(source):
-            p = source(self)
-        else:
-            p = source
-        pose = Pose(yaw=wrap_angle(self.yaw), distance=self.distance, stamp=self.t)
-        attitude = Attitude(0.0, 0.0, wrap_angle(self.yaw), cmd.yaw_rate, self.t)
-        return self.mission.step(p, pose, attitude, halted, forward_range=forward_range, now=self.t)
-
-    def until(
-        self,
-        state: str,
-        source: FrameSource | Perception | None = "free",
-        limit: int = 400,
-        **kwargs: Any,
-    ) -> None:
-        for _ in range(limit):
-            if self.state == state:
-                return
-            self.tick(source, **kwargs)
-        raise AssertionError(f"never reached {state}; in {self.state}; {self.mission.history}")
-
-    def last(self) -> TransitionRecord:
-        record = self.mission.last_transition
-        assert record is not None
-        return record
-
-
-def target_near(rig: Rig) -> Perception:
+def target_near(rig: MissionRig) -> Perception:
     return frame(rig.t, near_target=0.6, far_target=0.6)
 
 
-def target_far(rig: Rig) -> Perception:
+def target_far(rig: MissionRig) -> Perception:
     return frame(rig.t, far_target=0.4)
 
 
 def open_towards(deg: float) -> FrameSource:
     """World where only headings within 30 deg of ``deg`` are navigable."""
 
-    def source(rig: Rig) -> Perception:
+    def source(rig: MissionRig) -> Perception:
         looks = [wrap_angle(rig.yaw + b) for b in column_bearings(3, HFOV)]
         nav = [
             0.8 if abs(difference(h, math.radians(deg))) < math.radians(30) else -0.6 for h in looks
         ]
-        p = frame(rig.t)
-        return Perception(np.array([nav, nav]), p.target, p.familiarity, p.std, rig.t)
+        return perception(rig.t, nav=nav)
 
     return source
 
 
 # ---------------------------------------------------------------- getting into each state
-def to_look_around(rig: Rig) -> None:
+def to_look_around(rig: MissionRig) -> None:
     assert rig.mission.start(now=rig.t)
 
 
-def to_navigate(rig: Rig) -> None:
+def to_navigate(rig: MissionRig) -> None:
     to_look_around(rig)
     rig.until(NAVIGATE)
 
 
-def to_target_lock(rig: Rig) -> None:
+def to_target_lock(rig: MissionRig) -> None:
     to_navigate(rig)
     rig.until(TARGET_LOCK, target_far)
 
 
-def to_trapped(rig: Rig) -> None:
+def to_trapped(rig: MissionRig) -> None:
     to_navigate(rig)
     rig.until(TRAPPED, move=False)
 
 
-def to_halted(rig: Rig) -> None:
+def to_halted(rig: MissionRig) -> None:
     to_navigate(rig)
     rig.tick(halted=True)
 
 
-def to_manual(rig: Rig) -> None:
+def to_manual(rig: MissionRig) -> None:
     assert rig.mission.manual(now=rig.t)
 
 
-def to_done(rig: Rig) -> None:
+def to_done(rig: MissionRig) -> None:
     to_target_lock(rig)
     rig.until(DONE, target_near)
 
 
-def to_failed(rig: Rig) -> None:
+def to_failed(rig: MissionRig) -> None:
     to_navigate(rig)
     rig.t += RoverConfig().limits.time_limit_s
     rig.tick()
 
 
-REACH: dict[str, Callable[[Rig], None]] = {
+REACH: dict[str, Callable[[MissionRig], None]] = {
     IDLE: lambda rig: None,
     LOOK_AROUND: to_look_around,
     NAVIGATE: to_navigate,
@@ -199,14 +136,14 @@ def test_spec_is_consistent() -> None:
 
 @pytest.mark.parametrize("state", STATES)
 def test_every_state_is_reachable(state: str) -> None:
-    rig = Rig()
+    rig = MissionRig()
     REACH[state](rig)
     assert rig.state == state
 
 
 # ---------------------------------------------------------------- start
 def test_start_begins_with_the_initial_look_around() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_look_around(rig)
     record = rig.last()
     assert (record.source, record.dest, record.trigger) == (IDLE, LOOK_AROUND, "start")
@@ -217,7 +154,7 @@ def test_start_begins_with_the_initial_look_around() -> None:
 
 
 def test_start_without_look_around_drives_at_once() -> None:
-    rig = Rig(RoverConfig(ablation=Ablation(look_around=False)))
+    rig = MissionRig(RoverConfig(ablation=Ablation(look_around=False)))
     assert rig.mission.start(now=rig.t)
     assert rig.state == NAVIGATE and rig.mission.heading_goal is None
     assert rig.tick().vx > 0
@@ -226,7 +163,7 @@ def test_start_without_look_around_drives_at_once() -> None:
 # ---------------------------------------------------------------- look-around
 def test_look_around_ends_in_navigate_toward_c0() -> None:
     seen: list[Any] = []
-    rig = Rig(on_look_around=seen.append)
+    rig = MissionRig(on_look_around=seen.append)
     rig.yaw = 0.3
     to_look_around(rig)
     rig.until(NAVIGATE, open_towards(100))
@@ -246,7 +183,7 @@ def test_look_around_ends_in_navigate_toward_c0() -> None:
 
 
 def test_target_seen_during_look_around_locks_on() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_look_around(rig)
     for _ in range(10):
         rig.tick()
@@ -260,7 +197,7 @@ def test_target_seen_during_look_around_locks_on() -> None:
 
 
 def test_look_around_without_any_frame_fails() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_look_around(rig)
     rig.until(FAILED, None)
     assert "no usable frame" in rig.last().reason
@@ -268,7 +205,7 @@ def test_look_around_without_any_frame_fails() -> None:
 
 # ---------------------------------------------------------------- navigate
 def test_sighting_while_navigating_locks_on() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_navigate(rig)
     rig.tick(target_far)
     rig.tick(target_far)
@@ -277,7 +214,7 @@ def test_sighting_while_navigating_locks_on() -> None:
 
 
 def test_no_progress_while_navigating_is_a_trap() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_navigate(rig)
     entered = rig.t
     rig.until(TRAPPED, move=False)
@@ -289,7 +226,7 @@ def test_no_progress_while_navigating_is_a_trap() -> None:
 
 
 def test_progress_is_not_a_trap() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_navigate(rig)
     for _ in range(150):
         rig.tick()
@@ -297,14 +234,14 @@ def test_progress_is_not_a_trap() -> None:
 
 
 def test_no_progress_in_target_lock_is_a_trap() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_target_lock(rig)
     rig.until(TRAPPED, target_far, move=False)
     assert rig.last().source == TARGET_LOCK
 
 
 def test_held_proximity_halt_is_a_trap() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_navigate(rig)
     rig.tick(halted=True)
     assert rig.state == HALTED and rig.mission.halted_from == NAVIGATE
@@ -315,7 +252,7 @@ def test_held_proximity_halt_is_a_trap() -> None:
 
 # ---------------------------------------------------------------- trapped
 def test_trapped_recovers_with_a_rewarded_look_around() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_trapped(rig)
     trap_heading = rig.yaw
     rig.tick()
@@ -329,7 +266,7 @@ def test_trapped_recovers_with_a_rewarded_look_around() -> None:
 
 
 def test_trapped_without_look_around_fails() -> None:
-    rig = Rig(RoverConfig(ablation=Ablation(look_around=False)))
+    rig = MissionRig(RoverConfig(ablation=Ablation(look_around=False)))
     rig.mission.start(now=rig.t)
     rig.until(TRAPPED, move=False)
     rig.until(FAILED)
@@ -339,7 +276,7 @@ def test_trapped_without_look_around_fails() -> None:
 
 # ---------------------------------------------------------------- target lock
 def test_target_lost_for_t_returns_to_navigate() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_target_lock(rig)
     locked = rig.t
     rig.until(NAVIGATE)
@@ -349,7 +286,7 @@ def test_target_lost_for_t_returns_to_navigate() -> None:
 
 
 def test_success_rule_ends_the_mission_done() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_target_lock(rig)
     for _ in range(RoverConfig().target_lock.success_frames - 1):
         rig.tick(target_near)
@@ -364,7 +301,7 @@ def test_success_rule_ends_the_mission_done() -> None:
 @pytest.mark.parametrize("state", [*MOVING, HALTED])
 @pytest.mark.parametrize("limit", ["distance", "time"])
 def test_limits_fail_the_mission(state: str, limit: str) -> None:
-    rig = Rig()
+    rig = MissionRig()
     REACH[state](rig)
     limits = RoverConfig().limits
     if limit == "distance":
@@ -380,7 +317,7 @@ def test_limits_fail_the_mission(state: str, limit: str) -> None:
 
 
 def test_distance_is_counted_from_the_start() -> None:
-    rig = Rig(RoverConfig(limits=Limits(distance_limit_m=5.0)))
+    rig = MissionRig(RoverConfig(limits=Limits(distance_limit_m=5.0)))
     rig.distance = 50.0  # odometry from before the mission
     rig.tick()
     to_navigate(rig)
@@ -390,7 +327,7 @@ def test_distance_is_counted_from_the_start() -> None:
 # ---------------------------------------------------------------- halts
 @pytest.mark.parametrize("state", MOVING)
 def test_supervisor_halt_and_resume_return_to_the_interrupted_state(state: str) -> None:
-    rig = Rig()
+    rig = MissionRig()
     REACH[state](rig)
     assert rig.tick(halted=True).is_zero()
     assert rig.state == HALTED and rig.mission.halted_from == state
@@ -402,7 +339,7 @@ def test_supervisor_halt_and_resume_return_to_the_interrupted_state(state: str) 
 
 @pytest.mark.parametrize("state", MOVING)
 def test_operator_halt_latches_until_resume(state: str) -> None:
-    rig = Rig()
+    rig = MissionRig()
     REACH[state](rig)
     assert rig.mission.halt("GCS pause", now=rig.t)
     assert rig.last().reason == "GCS pause"
@@ -414,7 +351,7 @@ def test_operator_halt_latches_until_resume(state: str) -> None:
 
 
 def test_operator_resume_is_refused_while_the_supervisor_halts() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_navigate(rig)
     rig.mission.halt("GCS pause", now=rig.t)
     rig.tick(halted=True)
@@ -427,7 +364,7 @@ def test_operator_resume_is_refused_while_the_supervisor_halts() -> None:
 
 
 def test_second_halt_while_halted_is_an_internal_transition() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_halted(rig)
     assert rig.mission.halt("e-stop pressed", now=rig.t)
     record = rig.last()
@@ -438,7 +375,7 @@ def test_second_halt_while_halted_is_an_internal_transition() -> None:
 
 
 def test_resume_after_operator_halt_restarts_the_trap_window() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_navigate(rig)
     rig.mission.halt("pause", now=rig.t)
     for _ in range(60):
@@ -452,7 +389,7 @@ def test_resume_after_operator_halt_restarts_the_trap_window() -> None:
 # ---------------------------------------------------------------- manual and reset
 @pytest.mark.parametrize("state", [s for s in STATES if s != MANUAL])
 def test_manual_from_any_state_and_back_to_idle(state: str) -> None:
-    rig = Rig()
+    rig = MissionRig()
     REACH[state](rig)
     assert rig.mission.manual(now=rig.t) and rig.state == MANUAL
     assert rig.last().source == state
@@ -468,7 +405,7 @@ def test_manual_from_any_state_and_back_to_idle(state: str) -> None:
 
 
 def test_manual_command_is_capped_and_refused_outside_manual() -> None:
-    rig = Rig()
+    rig = MissionRig()
     assert not rig.mission.manual_command(MotionCommand(vx=1.0), now=rig.t)
     assert rig.mission.health.snapshot()["manual_refused"] == 1
     rig.mission.manual(now=rig.t)
@@ -479,7 +416,7 @@ def test_manual_command_is_capped_and_refused_outside_manual() -> None:
 
 @pytest.mark.parametrize("state", [DONE, FAILED])
 def test_reset_from_the_end_states(state: str) -> None:
-    rig = Rig()
+    rig = MissionRig()
     REACH[state](rig)
     assert rig.mission.reset(now=rig.t) and rig.state == IDLE
     assert rig.mission.start(now=rig.t) and rig.mission.outcome is None
@@ -501,7 +438,7 @@ def test_reset_from_the_end_states(state: str) -> None:
 def test_illegal_triggers_are_refused_and_logged(
     state: str, trigger: str, caplog: pytest.LogCaptureFixture
 ) -> None:
-    rig = Rig()
+    rig = MissionRig()
     REACH[state](rig)
     before = len(rig.mission.history)
     call = {"halt": lambda: rig.mission.halt("test", now=rig.t)}.get(
@@ -517,7 +454,7 @@ def test_illegal_triggers_are_refused_and_logged(
 
 
 def test_transitions_are_recorded_for_the_mission_log() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_done(rig)
     history = rig.mission.history
     assert history == rig.records  # the listener saw each one as it happened
@@ -537,19 +474,8 @@ def test_machine_requires_every_callback() -> None:
 
 
 # ---------------------------------------------------------------- clock and inputs
-class ManualClock(Clock):
-    def __init__(self) -> None:
-        self.t = 100.0
-
-    def now(self) -> float:
-        return self.t
-
-    def sleep(self, seconds: float) -> None:
-        self.t += seconds
-
-
 def test_clock_is_injected() -> None:
-    clock = ManualClock()
+    clock = ManualClock(100.0)
     mission = Mission(RoverConfig(), clock)
     assert mission.start()
     assert mission.last_transition is not None and mission.last_transition.time == 100.0
@@ -570,7 +496,7 @@ def test_clock_is_injected() -> None:
     ],
 )
 def test_bad_perception_is_counted_and_ignored(bad: Callable[[float], Any], needle: str) -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_navigate(rig)
     for _ in range(20):
         rig.tick(lambda r: bad(r.t))
@@ -588,7 +514,7 @@ def test_bad_pose_and_attitude_are_counted() -> None:
 
 
 def test_missing_odometry_keeps_the_last_pose() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_navigate(rig)
     for _ in range(10):
         rig.tick()
@@ -598,7 +524,7 @@ def test_missing_odometry_keeps_the_last_pose() -> None:
 
 
 def test_navigate_holds_the_last_mix_then_stops_when_perception_is_stale() -> None:
-    rig = Rig()
+    rig = MissionRig()
     to_navigate(rig)
     for _ in range(40):
         rig.tick()
@@ -611,10 +537,8 @@ def test_navigate_holds_the_last_mix_then_stops_when_perception_is_stale() -> No
     assert cmd.is_zero()
 
 
-def fast_left(rig: Rig) -> Perception:
-    p = frame(rig.t)
-    nav = np.array([[1.0, 1.0, 0.6], [1.0, 1.0, 0.6]])
-    return Perception(nav, p.target, p.familiarity, p.std, rig.t)
+def fast_left(rig: MissionRig) -> Perception:
+    return perception(rig.t, nav=[1.0, 1.0, 0.6])
 
 
 @pytest.mark.parametrize("drive", ["omni_x", "differential"])
@@ -623,7 +547,7 @@ def test_commands_stay_within_the_cap_in_every_state(drive: str) -> None:
         mixer=Mixer(speed_fraction=1.0, yaw_gain=50.0),
         geometry=Geometry(drive=drive),  # type: ignore[arg-type]
     )
-    rig = Rig(config)
+    rig = MissionRig(config)
     peaks = [rig.mission.limiter.peak_throttle(rig.tick(fast_left))]
     to_look_around(rig)
     for source in [fast_left, target_far, target_near]:
@@ -640,7 +564,7 @@ def test_fixed_familiarity_ablation_reaches_the_mixer() -> None:
     fam = np.array([[0.9, 0.0, 0.0], [0.9, 0.0, 0.0]])
     yaws = {}
     for fixed in (None, 0.3):
-        rig = Rig(RoverConfig(ablation=Ablation(look_around=False, familiarity_fixed=fixed)))
+        rig = MissionRig(RoverConfig(ablation=Ablation(look_around=False, familiarity_fixed=fixed)))
         rig.mission.start(now=rig.t)
         yaws[fixed] = rig.tick(lambda r: frame(r.t, fam=fam)).yaw_rate
     assert yaws[None] < -0.1 and yaws[0.3] == pytest.approx(0.0, abs=1e-12)

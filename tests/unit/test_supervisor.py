@@ -10,13 +10,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from support import FakeEsc, FakeFc, FakeLidar, ManualClock
 
 from drivers.clock import SystemClock
-from hal.interfaces import Clock, EscBus, FlightController, Lidar
 from hal.types import (
-    Attitude,
-    EscTelemetry,
-    ImuSample,
     LaserScan,
     MotionCommand,
     Pose,
@@ -34,88 +31,9 @@ RESUME = CONFIG.supervisor.resume_clear_s
 PERIOD = 1.0 / CONFIG.pipeline.control_rate_hz
 
 
-class FakeClock(Clock):
-    def __init__(self) -> None:
-        self.t = 100.0
-
-    def now(self) -> float:
-        return self.t
-
-    def sleep(self, seconds: float) -> None:
-        self.t += max(seconds, 0.0)
-
-
-class FakeEsc(EscBus):
-    def __init__(self, clock: FakeClock) -> None:
-        super().__init__()
-        self.clock = clock
-        self.sent: list[WheelCommand] = []
-        self.errors = [0, 0, 0, 0]
-        self.lost: set[int] = set()
-
-    def send(self, command: WheelCommand) -> None:
-        self.sent.append(command)
-
-    def telemetry(self) -> tuple[EscTelemetry | None, ...]:
-        return tuple(
-            None if i in self.lost else EscTelemetry(i, 0.0, 12.0, 0.5, 30.0, e, self.clock.t)
-            for i, e in enumerate(self.errors)
-        )
-
-    def close(self) -> None:
-        pass
-
-
-class FakeFc(FlightController):
-    def __init__(self, clock: FakeClock) -> None:
-        super().__init__()
-        self.clock = clock
-        self.link = True
-
-    def attitude(self) -> Attitude | None:
-        return Attitude(0.0, 0.0, 0.0, 0.0, self.clock.t) if self.link else None
-
-    def imu(self) -> ImuSample | None:
-        return None
-
-    def link_ok(self) -> bool:
-        return self.link
-
-    def close(self) -> None:
-        pass
-
-
-class FakeLidar(Lidar):
-    """A room with walls 5 m away plus ``obstacles`` (body-frame points); fresh each call."""
-
-    def __init__(self, clock: FakeClock) -> None:
-        super().__init__()
-        self.clock = clock
-        self.obstacles: list[tuple[float, float]] = []
-        self.override: LaserScan | None = None
-        self.stale = False
-        self.fail: Exception | None = None
-
-    def scan(self) -> LaserScan | None:
-        if self.fail is not None:
-            raise self.fail
-        if self.override is not None:
-            return self.override
-        angles = list(np.linspace(-math.pi, math.pi, 360, endpoint=False))
-        ranges = [5.0] * 360
-        for x, y in self.obstacles:
-            angles.append(math.atan2(y, x))
-            ranges.append(math.hypot(x, y))
-        stamp = self.clock.t - (5.0 if self.stale else 0.0)
-        return LaserScan(np.array(angles), np.array(ranges), stamp)
-
-    def close(self) -> None:
-        pass
-
-
 class Rig:
     def __init__(self, config: RoverConfig = CONFIG) -> None:
-        self.clock = FakeClock()
+        self.clock = ManualClock(100.0)
         self.esc = FakeEsc(self.clock)
         self.fc = FakeFc(self.clock)
         self.lidar = FakeLidar(self.clock)
@@ -215,7 +133,7 @@ def test_stale_missing_or_failing_lidar_holds() -> None:
 
 
 def test_no_lidar_is_refused_unless_explicitly_allowed() -> None:
-    clock = FakeClock()
+    clock = ManualClock(100.0)
     with pytest.raises(ValueError, match="require_lidar"):
         Supervisor(CONFIG, FakeEsc(clock), clock, lidar=None, fc=None, odometry=None)
     relaxed = CONFIG.model_copy(
@@ -406,7 +324,7 @@ def test_status_gives_the_range_straight_ahead_for_the_success_rule() -> None:
 
 
 def test_start_up_holds_until_every_input_is_present() -> None:
-    clock = FakeClock()
+    clock = ManualClock(100.0)
     esc = FakeEsc(clock)
     lidar = FakeLidar(clock)
     lidar.override = None
@@ -418,7 +336,7 @@ def test_start_up_holds_until_every_input_is_present() -> None:
 
 def test_the_loop_runs_on_its_own_thread_and_stops_at_zero() -> None:
     clock = SystemClock()
-    esc = FakeEsc(FakeClock())
+    esc = FakeEsc(ManualClock(100.0))
     sent = threading.Event()
 
     class Signal(FakeEsc):
@@ -427,7 +345,7 @@ def test_the_loop_runs_on_its_own_thread_and_stops_at_zero() -> None:
             if len(self.sent) > 5:
                 sent.set()
 
-    esc = Signal(FakeClock())
+    esc = Signal(ManualClock(100.0))
     relaxed = CONFIG.model_copy(
         update={"supervisor": CONFIG.supervisor.model_copy(update={"require_lidar": False})}
     )

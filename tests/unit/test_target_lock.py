@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
+from support import perception
 
 from hal.perception import Perception
 from statemachine.settings import TargetLock
@@ -15,14 +15,8 @@ HFOV = math.radians(90.0)
 
 
 def seen(near: list[float], far: list[float] | None = None, stamp: float = 0.0) -> Perception:
-    target = np.array([near, far if far is not None else near], dtype=float)
-    return Perception(
-        navigability=np.full((2, 3), 0.5),
-        target=target,
-        familiarity=np.zeros((2, 3)),
-        std=np.full((2, 3), 50.0),
-        stamp=stamp,
-    )
+    """Target scores per column of the near and far row (far: as near unless given)."""
+    return perception(stamp, nav=0.5, target=[near, far if far is not None else near])
 
 
 NOTHING = [-0.4, -0.4, -0.4]

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rich.console import Console
+from support import ManualClock
 
 from rover_fw.runtime.gcs.modes import GcsMode
 from rover_fw.teleop.client import TeleopClient, VehicleView
@@ -91,17 +92,9 @@ class FakeClient:
         return 0.1
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.t = 100.0
-
-    def __call__(self) -> float:
-        return self.t
-
-
 @pytest.fixture
-def session() -> Iterator[tuple[TeleopSession, FakeClient, Clock]]:
-    client, clock = FakeClient(), Clock()
+def session() -> Iterator[tuple[TeleopSession, FakeClient, ManualClock]]:
+    client, clock = FakeClient(), ManualClock(100.0)
     yield TeleopSession(client, DriveKeys(), url="udpout:x:1", clock=clock), client, clock
 
 

@@ -15,16 +15,16 @@ import subprocess
 import sys
 import termios
 import threading
-import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
+from support import wait_until
+from support.gcs import FakeFirmware
 
-from hal.types import Attitude, EscTelemetry, MotionCommand
+from hal.types import Attitude, EscTelemetry
 from rover_fw.config.schema import Gcs
-from rover_fw.runtime.gcs.link import GcsCallbacks, GcsLink
+from rover_fw.runtime.gcs.link import GcsLink
 from rover_fw.runtime.gcs.manual import ManualScale, axes_from_motion
 from rover_fw.runtime.gcs.modes import GcsMode
 from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
@@ -33,41 +33,6 @@ DEADLINE_S = 15.0
 ANSI = re.compile(rb"\x1b\[[0-9;?]*[ -/]*[@-~]|\x1b[()][0-9A-B]|\x1b[=>]")
 SETTINGS = Gcs(endpoint="udpin:127.0.0.1:0", heartbeat_rate_hz=5.0, telemetry_rate_hz=10.0)
 SCALE = ManualScale(SETTINGS.manual_max_speed_m_s, SETTINGS.manual_max_yaw_rate_rad_s)
-
-
-@dataclass
-class Rover:
-    """Firmware stand-in: a state the link's callbacks change, telemetry it reports."""
-
-    snapshot: TelemetrySnapshot
-    commands: list[MotionCommand] = field(default_factory=list)
-    modes: list[GcsMode] = field(default_factory=list)
-    estops: int = 0
-    lock: threading.Lock = field(default_factory=threading.Lock)
-
-    def provide(self) -> TelemetrySnapshot:
-        with self.lock:
-            return self.snapshot
-
-    def request_mode(self, mode: GcsMode) -> bool:
-        with self.lock:
-            self.modes.append(mode)
-            state = {"manual": "manual", "hold": "halted", "auto": "navigate"}[mode]
-            self.snapshot = replace(self.snapshot, state=state)
-        return True
-
-    def estop(self) -> None:
-        with self.lock:
-            self.estops += 1
-            self.snapshot = replace(self.snapshot, state="halted")
-
-    def on_manual(self, cmd: MotionCommand) -> None:
-        with self.lock:
-            self.commands.append(cmd)
-
-    def axes(self) -> list[tuple[int, int, int]]:
-        with self.lock:
-            return [axes_from_motion(c, SCALE) for c in self.commands]
 
 
 class Terminal:
@@ -109,8 +74,15 @@ class Terminal:
     def send(self, keys: str) -> None:
         os.write(self.master, keys.encode())
 
+    def screen_tail(self) -> str:
+        return f"--- screen tail ---\n{self.text()[-1500:]}"
+
+    def wait(self, predicate: Callable[[], object], what: str) -> None:
+        """Wait for ``predicate``; a miss shows the end of the screen."""
+        wait_until(predicate, what=what, timeout=DEADLINE_S, detail=self.screen_tail)
+
     def wait_text(self, needle: str, since: int = 0) -> None:
-        wait_until(lambda: needle in self.text()[since:], f"screen shows {needle!r}", self)
+        self.wait(lambda: needle in self.text()[since:], f"screen shows {needle!r}")
 
     def close(self) -> int | None:
         if self.proc.poll() is None:
@@ -121,24 +93,19 @@ class Terminal:
         return code
 
 
-def wait_until(pred: Callable[[], bool], what: str, term: Terminal | None = None) -> None:
-    end = time.monotonic() + DEADLINE_S
-    while time.monotonic() < end:
-        if pred():
-            return
-        time.sleep(0.01)
-    tail = term.text()[-1500:] if term is not None else ""
-    raise AssertionError(f"{what}: not within {DEADLINE_S} s\n--- screen tail ---\n{tail}")
+def sent_axes(rover: FakeFirmware) -> list[tuple[int, int, int]]:
+    """The manual commands the endpoint received, as the teleop's stick axes."""
+    return [axes_from_motion(c, SCALE) for c in rover.manual_commands()]
 
 
 @pytest.fixture
-def rig() -> Iterator[tuple[Rover, GcsLink, Terminal]]:
+def rig() -> Iterator[tuple[FakeFirmware, GcsLink, Terminal]]:
     esc = tuple(
         EscTelemetry(i, rpm=(i + 1) * 1000.0, voltage=12.3, current=0.5,
                      temperature_c=30.0, error_count=0, stamp=0.0)
         for i in range(4)
     )  # fmt: skip
-    rover = Rover(
+    rover = FakeFirmware(
         TelemetrySnapshot(
             state="idle",
             attitude=Attitude(0.0, 0.0, yaw=np.pi / 2, yaw_rate=0.0, stamp=0.0),
@@ -146,9 +113,7 @@ def rig() -> Iterator[tuple[Rover, GcsLink, Terminal]]:
             nearest_obstacle_m=1.75,
         )
     )
-    link = GcsLink(
-        SETTINGS, rover.provide, GcsCallbacks(rover.request_mode, rover.estop, rover.on_manual)
-    ).start()
+    link = GcsLink(SETTINGS, rover.provide, rover.callbacks()).start()
     port = link.local_address()[1]
     argv = [sys.executable, "-m", "rover_fw", "teleop", "--connect", f"udpout:127.0.0.1:{port}"]
     term = Terminal([*argv, "--max-time", "90"])
@@ -162,42 +127,42 @@ def rig() -> Iterator[tuple[Rover, GcsLink, Terminal]]:
 def test_teleop_drives_the_endpoint_through_a_terminal(rig) -> None:
     rover, link, term = rig
     # asks for manual mode first, then shows what the rover reports
-    wait_until(lambda: rover.modes[:1] == [GcsMode.MANUAL], "manual mode requested", term)
+    term.wait(lambda: rover.modes[:1] == [GcsMode.MANUAL], "manual mode requested")
     for needle in ("manual", "270 deg", "1.75 m", "12.3 V", "FL 1000", "RR 4000"):
         term.wait_text(needle)
 
     # w: full forward at the default 30% step reaches the endpoint as x=+300
     term.send("w")
-    wait_until(lambda: (300, 0, 0) in rover.axes(), "x=+300 received", term)
+    term.wait(lambda: (300, 0, 0) in sent_axes(rover), "x=+300 received")
     # deadman: no further key, and zero follows the forward command
-    wait_until(lambda: rover.axes()[-1] == (0, 0, 0), "deadman zero received", term)
+    term.wait(lambda: sent_axes(rover)[-1] == (0, 0, 0), "deadman zero received")
     assert link.health.snapshot().get("manual_refused", 0) == 0
 
     # + raises the step to 40%; d strafes right, q yaws left
     term.send("+d")
-    wait_until(lambda: (0, 400, 0) in rover.axes(), "y=+400 received", term)
+    term.wait(lambda: (0, 400, 0) in sent_axes(rover), "y=+400 received")
     term.send("q")
-    wait_until(lambda: any(r == -400 for _, _, r in rover.axes()), "r=-400 received", term)
-    wait_until(lambda: rover.axes()[-1] == (0, 0, 0), "deadman zero after strafe/yaw", term)
+    term.wait(lambda: any(r == -400 for _, _, r in sent_axes(rover)), "r=-400 received")
+    term.wait(lambda: sent_axes(rover)[-1] == (0, 0, 0), "deadman zero after strafe/yaw")
 
     # space: e-stop reaches the rover and the screen; drive keys stay latched
     term.send("w")
-    wait_until(lambda: (400, 0, 0) in rover.axes(), "x=+400 received", term)
+    term.wait(lambda: (400, 0, 0) in sent_axes(rover), "x=+400 received")
     mark = term.mark()
     term.send(" ")
-    wait_until(lambda: rover.estops == 1, "e-stop received", term)
+    term.wait(lambda: rover.estops == 1, "e-stop received")
     term.wait_text("E-STOP", since=mark)
     term.wait_text("halted", since=mark)
-    n_at_estop = len(rover.axes())
-    assert rover.axes()[-1] == (0, 0, 0)  # the e-stop itself carries a zero
+    n_at_estop = len(sent_axes(rover))
+    assert sent_axes(rover)[-1] == (0, 0, 0)  # the e-stop itself carries a zero
     term.send("w")  # ignored while latched
     term.send("m")  # asks for manual again and clears the latch
-    wait_until(lambda: rover.modes.count(GcsMode.MANUAL) == 2, "manual asked again", term)
-    wait_until(lambda: len(rover.axes()) > n_at_estop + 3, "commands flow again", term)
-    assert all(axes == (0, 0, 0) for axes in rover.axes()[n_at_estop:])
+    term.wait(lambda: rover.modes.count(GcsMode.MANUAL) == 2, "manual asked again")
+    term.wait(lambda: len(sent_axes(rover)) > n_at_estop + 3, "commands flow again")
+    assert all(axes == (0, 0, 0) for axes in sent_axes(rover)[n_at_estop:])
 
     term.send("Q")
-    wait_until(lambda: term.proc.poll() is not None, "teleop quits on Q", term)
+    term.wait(lambda: term.proc.poll() is not None, "teleop quits on Q")
     assert term.proc.returncode == 0
 
 
