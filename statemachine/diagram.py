@@ -14,14 +14,14 @@ from pathlib import Path
 
 import graphviz
 
-from statemachine.table import IDLE, MOVING, STATES, TRANSITIONS, Transition
+from statemachine.table import DONE, FAILED, IDLE, MOVING, STATES, TRANSITIONS, Transition
 
 #: The Debian/Ubuntu package that provides ``dot``.
 GRAPHVIZ_PACKAGE = "graphviz"
 ANY = "any state"
 CLUSTER = "cluster_moving"
 ANCHOR = MOVING[0]  # the cluster node that collapsed edges attach to (clipped at the border)
-TERMINAL = {"done": "#c8e6c9", "failed": "#ffcdd2"}
+TERMINAL = {DONE: "#c8e6c9", FAILED: "#ffcdd2"}
 
 
 class DotNotFoundError(RuntimeError):

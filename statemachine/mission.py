@@ -1,4 +1,4 @@
-"""The mission: the state machine plus the behaviours it switches between.
+"""The mission: the state machine composed with one mode per state (:mod:`statemachine.modes`).
 
 The runtime calls :meth:`Mission.step` once per control tick with the newest
 perception (or ``None`` when no new frame was decided on), the odometry pose,
@@ -8,6 +8,11 @@ ground-station requests go through the explicit triggers (``start``, ``halt``,
 ``resume``, ``manual``, ``release_manual``, ``reset``). Nothing here blocks,
 sleeps or raises on bad input: bad grids and poses are counted in ``health``
 and ignored, illegal triggers are refused and recorded.
+
+What applies to every state stays here: input checks, the heading and distance
+fusion, the mission limits and the supervisor halt of a moving state. The rest is
+the current state's mode; the table's callbacks call ``exit`` and ``enter`` on the
+modes a transition leaves and begins.
 """
 
 from __future__ import annotations
@@ -25,15 +30,30 @@ from hal.kinematics import Drive
 from hal.perception import Perception
 from hal.types import Attitude, MotionCommand, Pose
 from statemachine.ablation import fix_familiarity
-from statemachine.backup import BackUp, away_from
+from statemachine.backup import BackUp
 from statemachine.heading import HeadingHold
 from statemachine.limiter import CommandLimiter
 from statemachine.look_around import LookAroundResult, LookAroundScan
 from statemachine.machine import MissionMachine, Refusal, TransitionRecord
 from statemachine.mixer import MotionMixer
+from statemachine.modes import (
+    OPERATOR,
+    SUPERVISOR,
+    Change,
+    HaltedMode,
+    LookAroundMode,
+    ManualMode,
+    Mode,
+    NavigateMode,
+    StoppedMode,
+    TargetLockMode,
+    Tick,
+    TrappedMode,
+)
 from statemachine.settings import MissionConfig
 from statemachine.table import (
     DONE,
+    DRIVING,
     FAILED,
     HALTED,
     IDLE,
@@ -42,15 +62,13 @@ from statemachine.table import (
     MOVING,
     NAVIGATE,
     TARGET_LOCK,
+    TRAPPED,
 )
 from statemachine.target_lock import TargetLockBehaviour, TargetSighting
 from statemachine.trap import TrapDetector
 from statemachine.validate import attitude_problem, perception_problem, pose_problem
 
 log = logging.getLogger(__name__)
-
-OPERATOR = "operator"
-SUPERVISOR = "supervisor"
 
 
 class Mission:
@@ -71,42 +89,51 @@ class Mission:
         self.limiter = CommandLimiter(self.drive, config.limits)
         hfov = math.radians(config.geometry.camera_hfov_deg)
         top = self.limiter.capped_rim_speed
+        tl, la = config.target_lock, config.look_around
         self.mixer = MotionMixer(config.mixer, config.geometry, config.mixer.speed_fraction * top)
         self.trap = TrapDetector(config.trap)
         self.backup = BackUp(config.trap)
-        self._omni = config.geometry.drive == "omni_x"
-        tl = config.target_lock
-        self.scan = LookAroundScan(
-            config.look_around, hfov, config.mixer.row_decay, tl.detect_threshold
-        )
+        self.scan = LookAroundScan(la, hfov, config.mixer.row_decay, tl.detect_threshold)
         self.lock = TargetLockBehaviour(tl, hfov, tl.approach_speed_fraction * top)
         self.sighting = TargetSighting(tl.detect_threshold, tl.detect_frames)
-        la = config.look_around
         self.heading_hold = HeadingHold(math.radians(la.heading_tolerance_deg), la.heading_gain)
         self.look_arounds: deque[LookAroundResult] = deque(maxlen=100)
         self.outcome: str | None = None
         self.last_command = MotionCommand()
         self._machine = MissionMachine(self._callbacks(), listener)
-        # mission bookkeeping
+        fire = self._machine.fire
+        omni = config.geometry.drive == "omni_x"
+        self._halted = HaltedMode(self.trap, fire)
+        self._trapped = TrappedMode(config.trap, self.backup, omni, fire)
+        self._navigate = NavigateMode(
+            self.mixer,
+            self.heading_hold,
+            turn_timeout_s=la.timeout_s,
+            sighting=self.sighting,
+            trap=self.trap,
+            fire=fire,
+        )
+        self._manual = ManualMode(config.supervisor.command_timeout_s)
+        stopped = StoppedMode()
+        self._modes: dict[str, Mode] = {
+            IDLE: stopped,
+            LOOK_AROUND: LookAroundMode(self.scan, self.sighting, self._publish, fire),
+            NAVIGATE: self._navigate,
+            TARGET_LOCK: TargetLockMode(self.lock, self.trap, fire),
+            TRAPPED: self._trapped,
+            HALTED: self._halted,
+            MANUAL: self._manual,
+            DONE: stopped,
+            FAILED: stopped,
+        }
+        # the fused inputs every mode sees
         self._started_at: float | None = None
         self._start_distance: float | None = None
         self._heading: float | None = None
         self._heading_stamp = 0.0
         self._distance: float | None = None
-        self._halted_from: str | None = None
-        self._operator_halt = False
         self._supervisor_halt = False
-        self._halt_had_operator = False
-        self._heading_goal: float | None = None
-        self._navigate_since = 0.0
-        self._trapped_at = 0.0
-        self._trap_heading: float | None = None
-        self._blocked: tuple[float, tuple[float, float]] | None = None  # (when, way out)
-        self._backup_way: tuple[float, float] | None = None  # planned for this trap
         self._perception_at: float | None = None
-        self._last_mix = MotionCommand()
-        self._manual_command: MotionCommand | None = None
-        self._manual_at = 0.0
 
     # ------------------------------------------------------------------ read-outs
     @property
@@ -131,11 +158,11 @@ class Mission:
 
     @property
     def halted_from(self) -> str | None:
-        return self._halted_from
+        return self._halted.interrupted
 
     @property
     def heading_goal(self) -> float | None:
-        return self._heading_goal
+        return self._navigate.heading_goal
 
     def mission_time(self, now: float | None = None) -> float:
         return 0.0 if self._started_at is None else self._now(now) - self._started_at
@@ -151,11 +178,11 @@ class Mission:
 
     def halt(self, reason: str, now: float | None = None) -> bool:
         """Operator/GCS halt: latches until :meth:`resume`."""
-        return self._machine.fire("halt", self._now(now), reason, source=OPERATOR)
+        return self._machine.fire("halt", self._now(now), reason, by=OPERATOR)
 
     def resume(self, now: float | None = None) -> bool:
         """Clear the operator halt; refused while the supervisor still halts."""
-        return self._machine.fire("resume", self._now(now), "resume requested", source=OPERATOR)
+        return self._machine.fire("resume", self._now(now), "resume requested", by=OPERATOR)
 
     def manual(self, now: float | None = None) -> bool:
         return self._machine.fire("manual", self._now(now), "manual control requested")
@@ -171,8 +198,7 @@ class Mission:
         if self.state != MANUAL:
             self.health.error("manual_refused", f"manual command in state {self.state}")
             return False
-        self._manual_command = command
-        self._manual_at = self._now(now)
+        self._manual.command(command, self._now(now))
         return True
 
     # ------------------------------------------------------------------ the tick
@@ -195,7 +221,7 @@ class Mission:
         self._supervisor_halt = bool(halted)
         self._observe(pose, attitude)
         p = self._accept(perception, t)
-        command = self._behave(t, p, forward_range)
+        command = self._behave(self._tick(t, p, forward_range))
         source = p.stamp if p is not None else command.source_stamp
         self.last_command = self.limiter.limit(replace(command, stamp=t, source_stamp=source))
         return self.last_command
@@ -238,35 +264,34 @@ class Mission:
         self._perception_at = now
         return fix_familiarity(perception, self.config.ablation.familiarity_fixed)
 
-    def _fresh(self, now: float) -> bool:
-        limit = self.config.mixer.stale_perception_s
-        return self._perception_at is not None and now - self._perception_at <= limit
+    def _tick(
+        self, now: float, perception: Perception | None = None, forward_range: float | None = None
+    ) -> Tick:
+        """What the modes see at ``now``; triggers from outside a step see no new frame."""
+        stale = self.config.mixer.stale_perception_s
+        return Tick(
+            now=now,
+            perception=perception,
+            heading=self._heading,
+            heading_stamp=self._heading_stamp,
+            distance=self._distance or 0.0,
+            halted=self._supervisor_halt,
+            forward_range=forward_range,
+            fresh=self._perception_at is not None and now - self._perception_at <= stale,
+        )
 
-    def _behave(
-        self, now: float, p: Perception | None, forward_range: float | None
-    ) -> MotionCommand:
+    def _behave(self, tick: Tick) -> MotionCommand:
         state = self.state
-        if state in (IDLE, DONE, FAILED):
-            return MotionCommand()
-        if state == MANUAL:
-            return self._manual_step(now)
-        if self._over_limits(now):
-            return MotionCommand()
-        if state in MOVING and self._supervisor_halt:
-            self._note_blocked(now, state)
-            self._machine.fire("halt", now, "supervisor halt asserted", source=SUPERVISOR)
-            return MotionCommand()
-        if state == HALTED:
-            return self._halted_step(now)
-        if state == LOOK_AROUND:
-            return self._look_around_step(now, p)
-        if state == NAVIGATE:
-            return self._navigate_step(now, p)
-        if state == TARGET_LOCK:
-            return self._target_lock_step(now, p, forward_range)
-        return self._trapped_step(now)
+        if state in (*MOVING, HALTED):
+            if self._over_limits(tick.now):
+                return MotionCommand()
+            if state != HALTED and tick.halted:
+                if state in DRIVING:
+                    self._trapped.note_blocked(tick.now, self.last_command)
+                self._machine.fire("halt", tick.now, "supervisor halt asserted", by=SUPERVISOR)
+                return MotionCommand()
+        return self._modes[state].step(tick)
 
-    # ------------------------------------------------------------------ per state
     def _over_limits(self, now: float) -> bool:
         limits = self.config.limits
         elapsed, travelled = self.mission_time(now), self.mission_distance()
@@ -278,199 +303,71 @@ class Mission:
             return False
         return self._machine.fire("fail", now, reason)
 
-    def _manual_step(self, now: float) -> MotionCommand:
-        timeout = self.config.supervisor.command_timeout_s
-        if self._manual_command is None or now - self._manual_at > timeout:
-            return MotionCommand()
-        return self._manual_command
-
-    def _halted_step(self, now: float) -> MotionCommand:
-        if not (self._operator_halt or self._supervisor_halt):
-            self._machine.fire("resume", now, "halt cleared", source=SUPERVISOR)
-        elif not self._operator_halt and self._halted_from in (NAVIGATE, TARGET_LOCK):
-            verdict = self.trap.update(now, self._distance or 0.0, halted=True)
-            if verdict is not None:
-                self._machine.fire("trap", now, verdict.reason)
-        return MotionCommand()
-
     def _publish(self, result: LookAroundResult) -> None:
         self.look_arounds.append(result)
         if self.on_look_around is not None:
             self.on_look_around(result)
 
-    def _look_around_step(self, now: float, p: Perception | None) -> MotionCommand:
-        if self._heading is not None:
-            self.scan.observe_heading(self._heading_stamp, self._heading)
-        if p is not None:
-            self.scan.add_frame(p)
-            if self.sighting.update(p):
-                self._publish(self.scan.result(now))
-                score = float(p.target.max())
-                self._machine.fire("spot", now, f"target {score:.2f} seen during look-around")
-                return MotionCommand()
-        if self.scan.done(now):
-            result = self.scan.result(now)
-            self._publish(result)
-            best = result.best
-            if best is None:
-                self._machine.fire("fail", now, "look-around saw no usable frame")
-            else:
-                reason = f"C0 heading {math.degrees(best.heading):.0f} deg, score {best.score:.2f}"
-                if not result.complete:
-                    reason += f" (timed out after {math.degrees(result.turned):.0f} deg)"
-                self._machine.fire("scan_done", now, reason, heading=best.heading)
-            return MotionCommand()
-        return MotionCommand(yaw_rate=self.scan.yaw_rate())
-
-    def _navigate_step(self, now: float, p: Perception | None) -> MotionCommand:
-        if p is not None and self.sighting.update(p):
-            score = float(p.target.max())
-            self._machine.fire("spot", now, f"target {score:.2f} seen while navigating")
-            return MotionCommand()
-        goal, heading = self._heading_goal, self._heading
-        if goal is not None and heading is not None:
-            timeout = now - self._navigate_since > self.config.look_around.timeout_s
-            if not (self.heading_hold.aligned(goal, heading) or timeout):
-                return MotionCommand(yaw_rate=self.heading_hold.yaw_rate(goal, heading))
-            self._heading_goal = None
-            self.trap.reset(now, self._distance or 0.0)
-        verdict = self.trap.update(now, self._distance or 0.0, halted=False)
-        if verdict is not None:
-            self._machine.fire("trap", now, verdict.reason)
-            return MotionCommand()
-        if not self._fresh(now):
-            return MotionCommand()
-        if p is not None:
-            self._last_mix = self.mixer.mix(p, now)
-        return self._last_mix
-
-    def _target_lock_step(
-        self, now: float, p: Perception | None, forward_range: float | None
-    ) -> MotionCommand:
-        step = self.lock.update(now, p, forward_range)
-        if step.success:
-            self._machine.fire("succeed", now, step.reason)
-            return MotionCommand()
-        if step.lost:
-            self._machine.fire("lose", now, step.reason)
-            return MotionCommand()
-        verdict = self.trap.update(now, self._distance or 0.0, halted=False)
-        if verdict is not None:
-            self._machine.fire("trap", now, verdict.reason)
-            return MotionCommand()
-        return step.command if self._fresh(now) else MotionCommand()
-
-    def _note_blocked(self, now: float, state: str) -> None:
-        """Remember which way leads back out when the supervisor halts a drive."""
-        if state not in (NAVIGATE, TARGET_LOCK):
-            return
-        way = away_from(self.last_command.vx, self.last_command.vy, self._omni)
-        if way is not None:
-            self._blocked = (now, way)
-
-    def _trapped_step(self, now: float) -> MotionCommand:
-        if now - self._trapped_at < self.config.trap.settle_s:
-            return MotionCommand()
-        if self._backup_way is not None:  # settled: start the planned back-up
-            self.backup.begin(now, self._distance or 0.0, self._backup_way)
-            self._backup_way = None
-        note = ""
-        if self.backup.active:
-            step = self.backup.update(now, self._distance or 0.0)
-            if not step.done:
-                return step.command
-            note = f"; {step.reason}"
-        heading = self._trap_heading
-        where = "unknown" if heading is None else f"{math.degrees(heading):.0f} deg"
-        self._machine.fire("recover", now, f"recovering from trap at {where}{note}", trap=heading)
-        return MotionCommand()
-
     # ------------------------------------------------------------------ guards and callbacks
     def _callbacks(self) -> dict[str, Callable[[EventData], object]]:
         return {
             "look_around_enabled": lambda _ev: self.config.ablation.look_around,
-            "halted_while_driving": lambda _ev: (
-                self._halted_from in (NAVIGATE, TARGET_LOCK) and not self._operator_halt
-            ),
-            "returns_here": lambda ev: ev.transition.dest == self._halted_from,
-            "halt_clear": lambda _ev: not (self._operator_halt or self._supervisor_halt),
-            "release_halt": self._release_halt,
-            "remember_halt": self._remember_halt,
-            "end_halt": self._end_halt,
+            "halted_while_driving": lambda _ev: self._halted.holds_drive,
+            "returns_here": lambda ev: ev.transition.dest == self._halted.interrupted,
+            "halt_clear": lambda _ev: self._halted.clear(self._supervisor_halt),
             "begin_mission": self._begin_mission,
-            "begin_look_around": self._begin_look_around,
-            "begin_navigate": self._begin_navigate,
-            "begin_target_lock": self._begin_target_lock,
-            "begin_trapped": self._begin_trapped,
             "finish_mission": self._finish_mission,
-            "begin_manual": self._begin_manual,
-            "end_manual": self._end_manual,
+            "begin_look_around": self._switch,
+            "begin_navigate": self._switch,
+            "begin_target_lock": self._switch,
+            "begin_trapped": self._switch,
+            "begin_manual": self._take_over,
+            "end_manual": self._switch,
+            # a halt suspends the moving mode and resume continues it: only halted enters, exits
+            "remember_halt": self._hold,
+            "release_halt": lambda ev: self._halted.release(ev.kwargs.get("by", "")),
+            "end_halt": lambda ev: self._halted.exit(*self._change(ev)),
         }
 
-    @staticmethod
-    def _at(ev: EventData) -> float:
-        return float(ev.kwargs["now"])
+    def _change(self, ev: EventData) -> tuple[Tick, Change]:
+        """The tick at the event's time and the transition, as the modes take them."""
+        kwargs, source = ev.kwargs, ev.transition.source
+        change = Change(
+            trigger=ev.event.name,
+            source=source,
+            dest=ev.transition.dest or source,
+            by=kwargs.get("by", ""),
+            goal=kwargs.get("goal"),
+            trap_heading=kwargs.get("trap_heading"),
+        )
+        return self._tick(float(kwargs["now"])), change
+
+    def _switch(self, ev: EventData) -> None:
+        """The mode left ends and the mode entered begins afresh."""
+        tick, change = self._change(ev)
+        self._modes[change.source].exit(tick, change)
+        self._modes[change.dest].enter(tick, change)
+
+    def _hold(self, ev: EventData) -> None:
+        tick, change = self._change(ev)
+        if change.source == HALTED:  # internal: a second halt cause while halted
+            self._halted.latch(change.by)
+        else:
+            self._halted.enter(tick, change)
+
+    def _take_over(self, ev: EventData) -> None:
+        """Manual control forgets any halt, from whichever state it takes over."""
+        self._halted.forget()
+        self._switch(ev)
 
     def _begin_mission(self, ev: EventData) -> None:
-        self._started_at = self._at(ev)
+        self._started_at = float(ev.kwargs["now"])
         self._start_distance = self._distance
         self.outcome = None
         self.look_arounds.clear()
-        self._operator_halt = self._halt_had_operator = False
-        self._halted_from = self._trap_heading = None
-        self._blocked = self._backup_way = None
-        self.backup.cancel()
-
-    def _begin_look_around(self, ev: EventData) -> None:
-        self.scan.begin(self._at(ev), self._heading, ev.kwargs.get("trap"))
-        self.sighting.reset()
-
-    def _begin_navigate(self, ev: EventData) -> None:
-        now = self._at(ev)
-        self._heading_goal = ev.kwargs.get("heading")
-        self._navigate_since = now
-        self._last_mix = MotionCommand()
-        self.trap.reset(now, self._distance or 0.0)
-        self.sighting.reset()
-
-    def _begin_target_lock(self, ev: EventData) -> None:
-        now = self._at(ev)
-        self.lock.begin(now)
-        self.trap.reset(now, self._distance or 0.0)
-
-    def _begin_trapped(self, ev: EventData) -> None:
-        now = self._at(ev)
-        self._trapped_at = now
-        self._trap_heading = self._heading
-        self._halted_from = None
-        self.backup.cancel()
-        blocked, self._blocked = self._blocked, None
-        recent = blocked is not None and now - blocked[0] <= self.config.trap.window_s
-        self._backup_way = blocked[1] if recent and self.backup.enabled else None  # type: ignore[index]
+        self._halted.forget()
+        self._trapped.forget()
 
     def _finish_mission(self, ev: EventData) -> None:
         self.outcome = f"{ev.transition.dest}: {ev.kwargs.get('reason', '')}"
-
-    def _remember_halt(self, ev: EventData) -> None:
-        if ev.kwargs.get("source") == OPERATOR:
-            self._operator_halt = self._halt_had_operator = True
-        if ev.transition.source != HALTED:
-            self._halted_from = ev.transition.source
-
-    def _release_halt(self, ev: EventData) -> None:
-        if ev.kwargs.get("source") == OPERATOR:
-            self._operator_halt = False
-
-    def _end_halt(self, ev: EventData) -> None:
-        if self._halt_had_operator:  # a deliberate stop is not a lack of progress
-            self.trap.reset(self._at(ev), self._distance or 0.0)
-        self._halted_from = None
-        self._halt_had_operator = False
-
-    def _begin_manual(self, _ev: EventData) -> None:
-        self._manual_command = None
-        self._operator_halt = self._halt_had_operator = False
-        self._halted_from = None
-
-    def _end_manual(self, _ev: EventData) -> None:
-        self._manual_command = None
+        self._switch(ev)

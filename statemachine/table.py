@@ -23,6 +23,8 @@ FAILED = "failed"
 #: States in which the mission drives the wheels (and the limits and safety halts apply).
 MOVING: tuple[str, ...] = (LOOK_AROUND, NAVIGATE, TARGET_LOCK, TRAPPED)
 STATES: tuple[str, ...] = (IDLE, *MOVING, HALTED, MANUAL, DONE, FAILED)
+#: Moving states that drive somewhere, so a supervisor halt there blocks them (trap, back-up).
+DRIVING: tuple[str, ...] = (NAVIGATE, TARGET_LOCK)
 
 #: What each state commands, for the docs table and the diagram tooltips.
 COMMANDS: dict[str, str] = {

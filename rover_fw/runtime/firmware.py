@@ -39,16 +39,17 @@ from rover_fw.runtime.gcs.modes import GcsMode
 from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
 from rover_fw.runtime.pipeline import DelayMeter, Pipeline, Stage
 from rover_fw.runtime.recorder import Recorder
-from rover_fw.runtime.report import MapLayer, MissionSummary, path_length, write_report
+from rover_fw.runtime.report import ABORTED, MapLayer, MissionSummary, path_length, write_report
 from rover_fw.runtime.supervisor import Supervisor
 from rover_fw.runtime.trips import SupervisorEvent
 from statemachine import Mission
 from statemachine.look_around import LookAroundResult
 from statemachine.machine import TransitionRecord
+from statemachine.table import DONE, FAILED, HALTED, IDLE, MANUAL
 
 log = logging.getLogger(__name__)
 
-TERMINAL = ("done", "failed")
+TERMINAL = (DONE, FAILED)
 TRAJECTORY_PERIOD_S = 0.2
 
 
@@ -218,7 +219,7 @@ class Firmware:
             halted=self.supervisor.halted,
             forward_range=self.supervisor.forward_range(),
         )
-        if self.mission.state == "manual" or now <= self._fresh_until:
+        if self.mission.state == MANUAL or now <= self._fresh_until:
             self.supervisor.submit(command)
             if self.recorder is not None and perception is not None:
                 self.recorder.motion(command)
@@ -267,19 +268,19 @@ class Firmware:
         with self._lock:
             state = self.mission.state
             if mode is GcsMode.MANUAL:
-                return state == "manual" or self.mission.manual()
+                return state == MANUAL or self.mission.manual()
             if mode is GcsMode.HOLD:
                 return self.mission.halt("ground station HOLD")
-            if state == "manual":
+            if state == MANUAL:
                 self.mission.release_manual()
-            if self.mission.state == "halted" and self.mission.resume():
+            if self.mission.state == HALTED and self.mission.resume():
                 return True
             return self.mission.start()
 
     def _gcs_estop(self) -> None:
         self.supervisor.estop("gcs", "ground station e-stop")
         with self._lock:
-            if self.mission.state == "manual":
+            if self.mission.state == MANUAL:
                 self.mission.release_manual()
             self.mission.halt("ground station e-stop")
 
@@ -306,7 +307,7 @@ class Firmware:
         reasons = self.supervisor.reasons
         return TelemetrySnapshot(
             state=self.mission.state,
-            moving=not self.supervisor.halted and self.mission.state not in ("idle", *TERMINAL),
+            moving=not self.supervisor.halted and self.mission.state not in (IDLE, *TERMINAL),
             attitude=self._attitude,
             pose=self._pose,
             esc=esc,
@@ -323,9 +324,9 @@ class Firmware:
         start = self.log.started_at or 0.0
         end = self.log.ended_at if self.log.ended_at is not None else self.clock.now()
         reason = self.mission.outcome or self.supervisor.mission_failed or "stopped"
-        outcome = state if state in TERMINAL else "aborted"
-        if self.supervisor.mission_failed and outcome != "done":
-            outcome = "failed"
+        outcome = state if state in TERMINAL else ABORTED
+        if self.supervisor.mission_failed and outcome != DONE:
+            outcome = FAILED
         trips = [
             (e.time - start, e.check, e.reason)
             for e in self.supervisor.events()

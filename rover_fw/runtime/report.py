@@ -20,17 +20,31 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from statemachine.table import (
+    DONE,
+    FAILED,
+    HALTED,
+    IDLE,
+    LOOK_AROUND,
+    MANUAL,
+    NAVIGATE,
+    TARGET_LOCK,
+    TRAPPED,
+)
+
 STATE_COLOURS = {
-    "idle": "#9e9e9e",
-    "look_around": "#42a5f5",
-    "navigate": "#66bb6a",
-    "target_lock": "#ab47bc",
-    "trapped": "#ffa726",
-    "halted": "#ef5350",
-    "manual": "#8d6e63",
-    "done": "#26a69a",
-    "failed": "#212121",
+    IDLE: "#9e9e9e",
+    LOOK_AROUND: "#42a5f5",
+    NAVIGATE: "#66bb6a",
+    TARGET_LOCK: "#ab47bc",
+    TRAPPED: "#ffa726",
+    HALTED: "#ef5350",
+    MANUAL: "#8d6e63",
+    DONE: "#26a69a",
+    FAILED: "#212121",
 }
+#: The outcome of a mission that ended in neither terminal state (stopped, interrupted).
+ABORTED = "aborted"
 
 
 @dataclass(frozen=True)
@@ -48,7 +62,7 @@ class MissionSummary:
 
     target: str
     perception_source: str
-    outcome: str  # "done" | "failed" | "aborted"
+    outcome: str  # DONE, FAILED or ABORTED
     reason: str
     duration_s: float
     path_length_m: float
@@ -66,7 +80,7 @@ class MissionSummary:
 
     @property
     def success(self) -> bool:
-        return self.outcome == "done"
+        return self.outcome == DONE
 
 
 def path_length(points: Sequence[tuple[float, float]]) -> float:

@@ -15,6 +15,7 @@ from rover_fw.runtime.gcs.manual import AXIS_UNUSED
 from rover_fw.runtime.gcs.messages import OBSTACLE_NAME, RPM_NAMES
 from rover_fw.runtime.gcs.modes import CUSTOM_MODE_OF_REQUEST, GcsMode, state_name
 from rover_fw.runtime.gcs.transport import MavlinkTransport
+from statemachine.table import HALTED, MANUAL
 
 TELEOP_SYSTEM_ID = 255  # ground stations conventionally use 255
 TELEOP_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -187,8 +188,8 @@ class TeleopClient:
             if msg.result == mavlink.MAV_RESULT_ACCEPTED:
                 # the next HEARTBEAT confirms; until then believe the ack
                 self.view.state = {
-                    GcsMode.MANUAL: "manual",
-                    GcsMode.HOLD: "halted",
+                    GcsMode.MANUAL: MANUAL,
+                    GcsMode.HOLD: HALTED,
                     GcsMode.AUTO: self.view.state,
                 }[self._pending_mode]
             self._pending_mode = None

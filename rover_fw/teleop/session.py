@@ -18,6 +18,7 @@ from rover_fw.runtime.gcs.modes import GcsMode
 from rover_fw.teleop.client import TeleopClient
 from rover_fw.teleop.drive import Action, DriveKeys
 from rover_fw.teleop.screen import render
+from statemachine.table import MANUAL
 
 HEARTBEAT_PERIOD_S = 1.0
 MODE_RETRY_S = 1.0
@@ -80,7 +81,7 @@ class TeleopSession:
         self._serve_mode_request(now)
         if now >= self._next_send:
             self._next_send = now + self.period
-            if self.client.view.state == "manual":
+            if self.client.view.state == MANUAL:
                 self.client.send_manual(*self.keys.axes(now))
 
     def _serve_mode_request(self, now: float) -> None:
@@ -90,7 +91,7 @@ class TeleopSession:
             if answer[1] != 0:
                 self.want_manual = False
                 self.note = "the rover refused manual mode (m to ask again)"
-        if not self.want_manual or self.client.view.state == "manual":
+        if not self.want_manual or self.client.view.state == MANUAL:
             return
         if now >= self._next_mode and self.client.request_mode(GcsMode.MANUAL):
             self._next_mode = now + MODE_RETRY_S
@@ -131,6 +132,6 @@ class TeleopSession:
                         next_screen = self.clock() + SCREEN_PERIOD_S
                         live.update(self.screen(), refresh=True)
         finally:
-            if self.client.view.state == "manual":
+            if self.client.view.state == MANUAL:
                 for _ in range(ZEROS_ON_EXIT):
                     self.client.send_manual(0, 0, 0)

@@ -33,6 +33,7 @@ from rover_fw.runtime.gcs.modes import GcsMode, requested_mode
 from rover_fw.runtime.gcs.signing import load_key
 from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
 from rover_fw.runtime.gcs.transport import MavlinkTransport
+from statemachine.table import MANUAL
 
 log = logging.getLogger(__name__)
 
@@ -176,7 +177,7 @@ class GcsLink(Device):
             text = f"state {snap.state}" if last is None else f"state {last.state} -> {snap.state}"
             self.post_statustext(text, mavlink.MAV_SEVERITY_NOTICE)
             self._refusal_reported = False
-            if last is not None and last.state == "manual":
+            if last is not None and last.state == MANUAL:
                 self.manual.clear()
         previous = None if last is None else last.halt_reason
         if snap.halt_reason != previous:
@@ -269,7 +270,7 @@ class GcsLink(Device):
         if not self._for_us(msg.target):
             return
         snap = self._snapshot()
-        if snap is None or snap.state != "manual":
+        if snap is None or snap.state != MANUAL:
             state = "unknown" if snap is None else snap.state
             self.health.error("manual_refused", f"MANUAL_CONTROL refused in state {state}")
             if not self._refusal_reported:

@@ -17,6 +17,19 @@ from enum import StrEnum
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from statemachine.table import (
+    DONE,
+    FAILED,
+    HALTED,
+    IDLE,
+    LOOK_AROUND,
+    MANUAL,
+    MOVING,
+    NAVIGATE,
+    TARGET_LOCK,
+    TRAPPED,
+)
+
 
 class GcsMode(StrEnum):
     """What a ground station can ask for; the runtime maps it onto the state machine."""
@@ -28,28 +41,28 @@ class GcsMode(StrEnum):
 
 #: state name -> HEARTBEAT custom_mode
 CUSTOM_MODE: dict[str, int] = {
-    "manual": 0,  # ArduRover MANUAL
-    "halted": 4,  # ArduRover HOLD
-    "navigate": 10,  # ArduRover AUTO
-    "idle": 100,
-    "look_around": 101,
-    "target_lock": 102,
-    "trapped": 103,
-    "done": 104,
-    "failed": 105,
+    MANUAL: 0,  # ArduRover MANUAL
+    HALTED: 4,  # ArduRover HOLD
+    NAVIGATE: 10,  # ArduRover AUTO
+    IDLE: 100,
+    LOOK_AROUND: 101,
+    TARGET_LOCK: 102,
+    TRAPPED: 103,
+    DONE: 104,
+    FAILED: 105,
 }
 #: custom_mode sent for a state this table does not know (a state added later)
 UNKNOWN_CUSTOM_MODE = 199
 STATE_OF_CUSTOM_MODE: dict[int, str] = {number: state for state, number in CUSTOM_MODE.items()}
 
 #: states in which the mission drives itself (base_mode AUTO_ENABLED | GUIDED_ENABLED)
-AUTONOMOUS_STATES = frozenset({"look_around", "navigate", "target_lock", "trapped"})
+AUTONOMOUS_STATES = frozenset(MOVING)
 
 #: custom_mode a SET_MODE / MAV_CMD_DO_SET_MODE may carry -> the mode it asks for
 REQUESTABLE: dict[int, GcsMode] = {
-    CUSTOM_MODE["manual"]: GcsMode.MANUAL,
-    CUSTOM_MODE["halted"]: GcsMode.HOLD,
-    CUSTOM_MODE["navigate"]: GcsMode.AUTO,
+    CUSTOM_MODE[MANUAL]: GcsMode.MANUAL,
+    CUSTOM_MODE[HALTED]: GcsMode.HOLD,
+    CUSTOM_MODE[NAVIGATE]: GcsMode.AUTO,
 }
 CUSTOM_MODE_OF_REQUEST: dict[GcsMode, int] = {mode: num for num, mode in REQUESTABLE.items()}
 
@@ -69,7 +82,7 @@ def base_mode(state: str, moving: bool) -> int:
     flags = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if moving:
         flags |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    if state == "manual":
+    if state == MANUAL:
         flags |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
     elif state in AUTONOMOUS_STATES:
         flags |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
@@ -80,7 +93,7 @@ def system_status(state: str, halted_by_supervisor: bool) -> int:
     """MAV_STATE: critical while a supervisor trip holds, active while driving, else standby."""
     if halted_by_supervisor:
         return mavlink.MAV_STATE_CRITICAL
-    if state == "manual" or state in AUTONOMOUS_STATES:
+    if state == MANUAL or state in AUTONOMOUS_STATES:
         return mavlink.MAV_STATE_ACTIVE
     return mavlink.MAV_STATE_STANDBY
 

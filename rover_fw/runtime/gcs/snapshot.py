@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from hal.perception import Perception
 from hal.types import Attitude, EscTelemetry, Pose, WheelCommand
+from statemachine.table import IDLE
 
 #: device names the snapshot may report health for (SYS_STATUS sensor bits in messages.py)
 HEALTH_NAMES = ("fc", "esc", "lidar", "camera", "recorder", "supervisor")
@@ -26,7 +27,7 @@ class TelemetrySnapshot:
     ``halt_reason`` is the supervisor's trip reason while it holds the wheels.
     """
 
-    state: str = "idle"
+    state: str = IDLE
     moving: bool = False  # the wheels may turn now (sent as the armed flag)
     attitude: Attitude | None = None
     pose: Pose | None = None
