@@ -1,7 +1,8 @@
 """Reading a mission recording back as typed records (for replay and the report).
 
-The file is read front to back in stream mode, so a recording cut short by a crash
-(no summary, no footer, a half-written last chunk) yields everything up to the
+Both profiles are read (docs/recording.md): each channel's schema encoding says which
+one wrote it. The file is read front to back in stream mode, so a recording cut short
+by a crash (no summary, no footer, a half-written last chunk) yields everything up to the
 damage. Damage is a :class:`RecordingError` that names the file and the byte
 offset; it is kept in :attr:`Recording.errors` and counted in
 :attr:`Recording.health`, and :func:`read_recording` raises it (by default) only
@@ -11,10 +12,9 @@ and reading goes on with the next one; a message that does not decode is skipped
 
 from __future__ import annotations
 
-import json
 import struct
 from collections import Counter
-from collections.abc import Collection, Iterator
+from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -23,10 +23,17 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
 from hal.interfaces import DeviceHealth
-from rover_fw.runtime.channels import BY_TOPIC, RunMetadata
+from rover_fw.runtime.channels import (
+    RUN_METADATA,
+    ReadContext,
+    RunMetadata,
+    TimeBase,
+    Topic,
+    profile_for_encoding,
+)
 
 #: Everything :func:`read_recording` may yield: Frame, Perception, StateTransition,
-#: MotionCommand, WheelCommand, Pose, LaserScan, SupervisorEvent and RunMetadata.
+#: MotionCommand, WheelCommand, Pose, LaserScan, SupervisorEvent, LogEntry and RunMetadata.
 Record = Any
 
 
@@ -53,6 +60,8 @@ class Recording:
         self.complete = False  # the footer was reached: the recorder closed the file
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
+        self._decoders: dict[int, tuple[Topic, Callable[[bytes], Any]] | None] = {}
+        self._context = ReadContext()
 
     def _error(self, counter: str, offset: int, problem: str) -> None:
         err = RecordingError(self.path, offset, problem)
@@ -129,6 +138,8 @@ class Recording:
             self._channels[record.id] = record
         elif isinstance(record, Metadata):
             self.metadata[record.name] = dict(record.metadata)
+            if record.name == RUN_METADATA:
+                self._run(dict(record.metadata))
             meta = RunMetadata(record.name, dict(record.metadata))
             if self.kinds is None or RunMetadata in self.kinds:
                 self.counts["RunMetadata"] += 1
@@ -138,6 +149,28 @@ class Recording:
             if value is not None:
                 yield value
 
+    def _run(self, values: dict[str, str]) -> None:
+        """The run's time base and perception source, for the ros2 profile's messages."""
+        try:
+            clock = float(values.get("started_clock_s", "0"))
+            wall = int(values.get("started_wall_ns", "0"))
+        except ValueError:
+            clock, wall = 0.0, 0
+        self._context.timebase = TimeBase(clock, wall)
+        self._context.perception_source = values.get("perception", "clip")
+
+    def _decoder(self, channel: Channel) -> tuple[Topic, Callable[[bytes], Any]] | None:
+        """The channel's topic and decoder, or None for one this firmware does not read back."""
+        if channel.id not in self._decoders:
+            schema = self._schemas.get(channel.schema_id)
+            prof = None if schema is None else profile_for_encoding(schema.encoding)
+            topic = None if prof is None else prof.topics.get(channel.topic)
+            if topic is None or topic.decode is None or topic.schema_name != schema.name:
+                self._decoders[channel.id] = None
+            else:
+                self._decoders[channel.id] = (topic, prof.deserializer(topic))
+        return self._decoders[channel.id]
+
     def _message(self, message: Message, offset: int) -> Record | None:
         channel = self._channels.get(message.channel_id)
         if channel is None:
@@ -145,14 +178,17 @@ class Recording:
                 "unknown_channel", offset, f"message on unknown channel {message.channel_id}"
             )
             return None
-        codec = BY_TOPIC.get(channel.topic)
-        if codec is None:  # a derived channel (/tf) or one from a newer recorder
+        found = self._decoder(channel)
+        if found is None:  # a derived channel (/tf, /map...) or one from a newer recorder
             self.counts[f"skipped:{channel.topic}"] += 1
             return None
-        if self.kinds is not None and codec.kind not in self.kinds:
+        topic, deserialize = found
+        if self.kinds is not None and topic.kind not in self.kinds:
             return None
+        self._context.publish_ns = message.publish_time
+        self._context.sequence = message.sequence
         try:
-            value = codec.decode(json.loads(message.data))
+            value = topic.decode(deserialize(message.data), self._context)  # type: ignore[misc]
         except Exception as exc:  # any malformed message is skipped, named and counted
             self._error(
                 "undecodable_message",
@@ -161,7 +197,9 @@ class Recording:
                 f"{type(exc).__name__}: {exc}",
             )
             return None
-        self.counts[codec.kind.__name__] += 1
+        if value is None:  # a part of the next record (the ros2 odometer)
+            return None
+        self.counts[type(value).__name__] += 1
         return value
 
 

@@ -49,11 +49,16 @@ ABORTED = "aborted"
 
 @dataclass(frozen=True)
 class MapLayer:
-    """An occupancy grid to draw under the trajectory (row 0 = lowest y, as in ROS)."""
+    """An occupancy grid to draw under the trajectory (row 0 = lowest y, as in ROS).
+
+    ``target_xy`` is where the target stands when the world knows it (simulation), so the
+    recording can show it on the map from the first moment.
+    """
 
     occupied: np.ndarray  # bool, rows x cols
     resolution: float
     origin: tuple[float, float]
+    target_xy: tuple[float, float] | None = None
 
 
 @dataclass
@@ -74,6 +79,7 @@ class MissionSummary:
     transitions: list[tuple[float, str, str, str]] = field(default_factory=list)  # t,from,to,why
     supervisor_events: list[tuple[float, str, str]] = field(default_factory=list)  # t,check,why
     look_around_plots: list[str] = field(default_factory=list)  # file names in the folder
+    recording: str | None = None  # the mission's MCAP file in the folder (docs/recording.md)
     target_xy: tuple[float, float] | None = None
     contacts: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
@@ -173,6 +179,10 @@ def write_report(summary: MissionSummary, folder: Path, layer: MapLayer | None =
         ("state transitions", str(len(summary.transitions))),
         ("supervisor trips", str(len(summary.supervisor_events))),
         ("wall contacts", str(summary.contacts)),
+        (
+            "recording",
+            f"[{summary.recording}]({summary.recording})" if summary.recording else "none",
+        ),
     ]
     rows += [(k, str(v)) for k, v in summary.extra.items()]
     lines = [f"# Mission report: {summary.target}", oracle_note, "| metric | value |", "|---|---|"]

@@ -3,7 +3,8 @@
 The far ends of the wires are the simulator's devices (ESC node on a virtual CAN bus
 in this process, MAVLink vehicle on loopback UDP, LD06 in a pty); the camera is a
 video file through OpenCV and perception is CLIP with random weights exported to
-ONNX, so this is the command a rover runs, minus the hardware.
+ONNX, so this is the command a rover runs, minus the hardware. It records in the ros2
+profile, read back by the firmware's reader and by rosbags.
 """
 
 from __future__ import annotations
@@ -13,10 +14,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from rosbags.rosbag2 import Reader
 
 from hal.perception import Perception
+from hal.types import Pose
 from rover_fw.cli import main
-from rover_fw.runtime.recording_reader import Recording
+from rover_fw.runtime.recording_reader import Recording, read_recording
 
 pytestmark = pytest.mark.slow
 
@@ -28,6 +31,10 @@ def _video(path: Path, frames: int = 40) -> Path:
         writer.write(np.ascontiguousarray(np.broadcast_to(ramp, (240, 320, 3)) // (1 + i % 3)))
     writer.release()
     return path
+
+
+def rec_poses(path: Path) -> list[Pose]:
+    return list(read_recording(path, kinds={Pose}))
 
 
 def test_run_command_drives_real_drivers_with_clip(
@@ -54,6 +61,7 @@ def test_run_command_drives_real_drivers_with_clip(
             " device: cpu}\n"
             f"prompts: {{cache_dir: '{tmp_path / 'cache'}'}}\n"
             "gcs: {endpoint: null}\n"
+            "recorder: {profile: ros2}\n"
         )
         code = main(
             [
@@ -78,4 +86,13 @@ def test_run_command_drives_real_drivers_with_clip(
     perceptions = [r for r in rec if isinstance(r, Perception)]
     assert len(perceptions) >= 3 and {p.source for p in perceptions} == {"clip"}
     assert rec.counts["Frame"] >= 3 and rec.counts["Pose"] >= 3
+    assert rec.errors == [] and rec.complete
+    assert all(p.stamp > 0 and p.distance == p.distance for p in rec_poses(recording))
+    with Reader(recording) as bag:  # rosbags: what ros2 bag info would list
+        types = {c.topic: c.msgtype for c in bag.connections}
+        assert types["/lidar"] == "sensor_msgs/msg/LaserScan"
+        assert types["/odometry"] == "nav_msgs/msg/Odometry"
+        assert types["/tf"] == "tf2_msgs/msg/TFMessage"
+        assert bag.topics["/camera"].msgcount == rec.counts["Frame"]
+        assert bag.topics["/map"].msgcount == 0  # a rover has no map
     assert rig.esc.commands_received > 50  # the DroneCAN driver kept the node commanded

@@ -1,8 +1,9 @@
-"""The mission recorder: round trip, Foxglove schemas, crash survival, damage, never blocking."""
+"""The mission recorder: round trip in both profiles, crash survival, damage, never blocking."""
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import select
@@ -23,14 +24,23 @@ from hal.perception import Perception
 from hal.types import ColorOrder, Frame, LaserScan, MotionCommand, Pose, WheelCommand
 from rover_fw.config.schema import Recorder as RecorderSettings
 from rover_fw.config.schema import RoverConfig
-from rover_fw.runtime.channels import CODECS, RunMetadata, StateTransition
+from rover_fw.runtime.channels import (
+    RUN_METADATA,
+    GridMap,
+    LogEntry,
+    RunMetadata,
+    StateTransition,
+    profile,
+)
 from rover_fw.runtime.failsafes import ResumeRule
-from rover_fw.runtime.recorder import RUN_METADATA, Recorder
+from rover_fw.runtime.recorder import LogForwarder, Recorder, clear_recordings, mission_recorder
 from rover_fw.runtime.recording_reader import Recording, RecordingError, read_recording
+from rover_fw.runtime.report import MapLayer
 from rover_fw.runtime.trips import EventKind, SupervisorEvent
 
 REPO = Path(__file__).resolve().parents[2]
 FAST = RecorderSettings(flush_interval_s=0.05, fsync=False, chunk_size_bytes=2048)
+PROFILES = ("foxglove", "ros2")
 
 
 def step_clock() -> ManualClock:
@@ -56,16 +66,18 @@ def _one_of_each() -> list[object]:
         StateTransition(10.1, "explore", "halted", "halt", "lidar_proximity"),
         MotionCommand(0.3, -0.1, 0.2, stamp=10.2, source_stamp=10.0),
         WheelCommand((0.1, -0.1, 0.05, -0.05), stamp=10.21, source_stamp=10.0),
-        Pose(1.0, 2.0, 0.5, 0.3, 0.0, 0.1, distance=4.2, stamp=10.22, covariance=(0.1, 0.2)),
+        Pose(1.0, 2.0, 0.5, 0.3, 0.0, 0.1, 4.2, 10.22, tuple(0.1 * i for i in range(9))),
         LaserScan(angles, ranges, 10.23, intensities=np.full(90, 40.0)),
         LaserScan(np.array([0.0, 0.1, 0.35]), np.array([1.0, 2.0, 3.0]), 10.24),  # uneven
         SupervisorEvent(
             10.3, "lidar_proximity", EventKind.TRIP, "obstacle", ResumeRule.AUTO, {"along_m": 0.3}
         ),
+        LogEntry(10.4, 30, "rover_fw.runtime.supervisor", "hold: lidar_proximity", "s.py", 12),
     ]
 
 
-def _assert_same(a: object, b: object) -> None:
+def _assert_same(a: object, b: object, *, exact_angles: bool = True) -> None:
+    """Equal as recorded: JPEG pixels close, float32 (ros2 scans) to 1e-6 relative."""
     assert type(a) is type(b)
     if isinstance(a, Frame):
         assert isinstance(b, Frame)
@@ -76,11 +88,16 @@ def _assert_same(a: object, b: object) -> None:
             b.image.shape,
         )
         assert np.mean(np.abs(a.image.astype(int) - b.image.astype(int))) < 4.0  # JPEG
+    elif isinstance(a, LaserScan) and not exact_angles:  # ros2: beams evenly spaced
+        np.testing.assert_allclose(a.ranges, b.ranges, rtol=1e-6, equal_nan=True)  # type: ignore[attr-defined]
+        assert (a.angles[0], a.angles[-1], a.stamp) == pytest.approx(  # type: ignore[attr-defined]
+            (b.angles[0], b.angles[-1], b.stamp)  # type: ignore[attr-defined]
+        )
     elif isinstance(a, Perception | LaserScan):
         for name in a.__dataclass_fields__:
             x, y = getattr(a, name), getattr(b, name)
             if isinstance(x, np.ndarray):
-                np.testing.assert_allclose(x, y, equal_nan=True)
+                np.testing.assert_allclose(x, y, rtol=1e-6, equal_nan=True)
             else:
                 assert x == y, name
     else:
@@ -88,23 +105,38 @@ def _assert_same(a: object, b: object) -> None:
 
 
 def _write(path: Path, items: list[object], settings: RecorderSettings = FAST) -> Recorder:
-    rec = Recorder(path, settings, step_clock(), config=RoverConfig())
+    rec = Recorder(
+        path, settings, step_clock(), config=RoverConfig(), metadata={"perception": "oracle"}
+    )
     for item in items:
         assert rec.record(item)
     rec.close()
     return rec
 
 
-def test_every_type_round_trips(tmp_path: Path) -> None:
+@pytest.mark.parametrize("name", PROFILES)
+def test_every_type_round_trips(tmp_path: Path, name: str) -> None:
     items = _one_of_each()
-    rec = _write(tmp_path / "m.mcap", items)
-    assert rec.stats().dropped == {}
+    rec = _write(tmp_path / "m.mcap", items, FAST.model_copy(update={"profile": name}))
+    assert rec.stats().dropped == {} and rec.health.snapshot() == {}
     recording = Recording(rec.path)
     back = [r for r in recording if not isinstance(r, RunMetadata)]
     assert recording.errors == [] and recording.complete
     assert len(back) == len(items)
     for a, b in zip(items, back, strict=True):
-        _assert_same(a, b)
+        _assert_same(a, b, exact_angles=name == "foxglove")
+
+
+def test_log_times_are_wall_clock_and_the_rover_clock_stays_in_the_stamps(tmp_path: Path) -> None:
+    before = time.time_ns()
+    rec = _write(tmp_path / "m.mcap", [MotionCommand(stamp=50.5)])
+    after = time.time_ns()
+    with open(rec.path, "rb") as f:
+        (_, _, message), *_ = make_reader(f).iter_messages(topics=["/command/motion"])
+    assert before <= message.log_time <= after + 10**9  # 1970 would be 0
+    body = json.loads(message.data)
+    assert body["stamp"] == 50.5  # simulated time in sim, the rover clock on the rover
+    assert body["timestamp"]["sec"] == message.publish_time // 10**9 > 1_700_000_000
 
 
 def test_run_metadata_holds_config_and_version(tmp_path: Path) -> None:
@@ -117,37 +149,28 @@ def test_run_metadata_holds_config_and_version(tmp_path: Path) -> None:
     assert json.loads(stats.values["written"])["/command/motion"] == 1
 
 
-def test_the_mcap_library_reads_it_with_foxglove_schemas(tmp_path: Path) -> None:
-    rec = _write(tmp_path / "m.mcap", _one_of_each())
+@pytest.mark.parametrize("name", PROFILES)
+def test_the_mcap_library_reads_every_channel(tmp_path: Path, name: str) -> None:
+    items = [*_one_of_each(), GridMap(10.5, MapLayer(np.eye(3, dtype=bool), 0.05, (0.0, 0.0)))]
+    rec = _write(tmp_path / "m.mcap", items, FAST.model_copy(update={"profile": name}))
+    prof = profile(name)
     with open(rec.path, "rb") as f:
         reader = make_reader(f)
+        assert reader.get_header().profile == prof.mcap_profile
         summary = reader.get_summary()
         assert summary is not None
-        names = {s.name for s in summary.schemas.values()}
-        assert {"foxglove.CompressedImage", "foxglove.LaserScan", "foxglove.PoseInFrame"} <= names
-        assert "foxglove.FrameTransform" in names
-        assert all(s.encoding == "jsonschema" for s in summary.schemas.values())
-        assert all(c.message_encoding == "json" for c in summary.channels.values())
-        seen = set()
-        for schema, channel, message in reader.iter_messages():
-            assert schema is not None
-            body = json.loads(message.data, parse_constant=_reject_non_json)
-            declared = json.loads(schema.data)["properties"]
-            assert set(declared) <= set(body), channel.topic
-            assert set(body["timestamp"]) == {"sec", "nsec"}
-            seen.add(channel.topic)
-    assert seen == {c.topic for c in CODECS} | {"/tf"}
+        assert {s.encoding for s in summary.schemas.values()} == {prof.schema_encoding}
+        assert {c.message_encoding for c in summary.channels.values()} == {prof.message_encoding}
+        seen = {channel.topic for _, channel, _ in reader.iter_messages()}
+    assert seen == set(prof.topics) - {"/scene"}  # no target on this map, no look-around
 
 
-def _reject_non_json(token: str) -> None:
-    raise AssertionError(f"{token} is not JSON")
-
-
-def test_lidar_no_return_is_null_and_even_spacing_is_foxglove_style(tmp_path: Path) -> None:
+def test_lidar_no_return_is_zero_and_even_spacing_is_foxglove_style(tmp_path: Path) -> None:
     rec = _write(tmp_path / "m.mcap", _one_of_each())
     with open(rec.path, "rb") as f:
         scans = [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics="/lidar")]
-    assert scans[0]["ranges"][3] is None
+    assert scans[0]["ranges"][3] == 0.0  # no null: Foxglove's LaserScan holds numbers
+    assert scans[0]["frame_id"] == "lidar"  # the mount yaw is in the TF tree
     assert "angles" not in scans[0]  # evenly spaced: start/end angle say it all
     assert scans[1]["angles"] == [0.0, 0.1, 0.35]
 
@@ -176,13 +199,14 @@ def test_recording_never_blocks_drops_are_counted(tmp_path: Path) -> None:
     settings = RecorderSettings(queue_size=8, max_pending_frames=2, fsync=False)
     rec = Recorder(tmp_path / "m.mcap", settings, step_clock())
     gate = threading.Event()
-    real = rec._writer.add_message
+    assert rec._file is not None
+    real = rec._file.write
 
     def stalled(*args: object, **kwargs: object) -> None:
         gate.wait(30)
-        real(*args, **kwargs)
+        real(*args, **kwargs)  # type: ignore[arg-type]
 
-    rec._writer.add_message = stalled  # type: ignore[method-assign]
+    rec._file.write = stalled  # type: ignore[method-assign]
     frames = [rec.frame(Frame(_image(i), float(i))) for i in range(5)]
     commands = [rec.motion(MotionCommand(stamp=float(i))) for i in range(20)]
     assert sum(frames) <= 3  # one may already sit in the stalled writer
@@ -193,6 +217,7 @@ def test_recording_never_blocks_drops_are_counted(tmp_path: Path) -> None:
     rec.close()
     accepted = sum(frames) + sum(commands)
     assert len(list(read_recording(rec.path, kinds={Frame, MotionCommand}))) == accepted
+    assert rec.stats().written["/camera/calibration"] == sum(frames)  # one per frame written
 
 
 def test_bad_input_is_counted_not_raised(tmp_path: Path) -> None:
@@ -200,15 +225,16 @@ def test_bad_input_is_counted_not_raised(tmp_path: Path) -> None:
     assert rec.record("a string") is False
     bad_scan = LaserScan(np.array([np.nan, 0.1]), np.array([1.0, 1.0]), 1.0)
     assert rec.scan(bad_scan)  # accepted on the caller's side, rejected by the writer
-    assert rec.motion(MotionCommand(stamp=-5.0))  # negative time: no Foxglove timestamp
-    assert rec.motion(MotionCommand(vx=math.nan, stamp=2.0))  # nan is stored as null
+    assert rec.motion(MotionCommand(stamp=-5.0))  # before the clock's start: still wall time
+    assert rec.motion(MotionCommand(vx=math.nan, stamp=2.0))  # JSON has no place for nan
     rec.close()
     counts = rec.health.snapshot()
     assert counts["unknown_type"] == 1
     assert counts["encode_error:/lidar"] == 1
     assert counts["encode_error:/command/motion"] == 1
+    assert rec.stats().dropped == {"/lidar": 1, "/command/motion": 1}
     back = list(read_recording(rec.path, kinds={MotionCommand}))
-    assert len(back) == 1 and math.isnan(back[0].vx)
+    assert [m.stamp for m in back] == [-5.0]
     rec.close()  # idempotent
     assert rec.motion(MotionCommand()) is False
 
@@ -222,6 +248,42 @@ def test_for_mission_names_a_new_file_per_mission(tmp_path: Path) -> None:
     assert a.path != b.path
     assert a.path.name.endswith("_a-brown-teddy-bear.mcap")
     assert a.path.parent == tmp_path
+
+
+def test_a_report_folder_keeps_one_recording_the_newest_missions(tmp_path: Path) -> None:
+    config = RoverConfig.model_validate({"recorder": {"fsync": False}})
+    (tmp_path / "notes.mcap").write_bytes(b"not ours")  # not a recorder's name: kept
+    paths = []
+    for _ in range(2):
+        rec = mission_recorder(
+            config, step_clock(), target="a bear", folder=tmp_path, metadata={}, layer=None
+        )
+        assert rec is not None and rec.path is not None and rec.live is None  # off on the rover
+        rec.close()
+        paths.append(rec.path)
+    left = sorted(p.name for p in tmp_path.glob("*.mcap"))
+    assert left == sorted([paths[1].name, "notes.mcap"])
+    assert clear_recordings(tmp_path) == [paths[1]]
+    off = config.model_copy(
+        update={"recorder": config.recorder.model_copy(update={"enabled": False})}
+    )
+    assert mission_recorder(off, step_clock(), target="x", folder=tmp_path, metadata={}) is None
+
+
+def test_firmware_log_records_go_to_the_log_channel(tmp_path: Path) -> None:
+    rec = Recorder(tmp_path / "m.mcap", FAST, step_clock())
+    logger = logging.getLogger("rover_fw.test_recorder")
+    handler = LogForwarder(rec, step_clock(), "INFO")
+    logger.addHandler(handler)
+    try:
+        logger.debug("not this one")
+        logger.warning("lidar %s", "blind")
+    finally:
+        logger.removeHandler(handler)
+    rec.close()
+    (entry,) = read_recording(rec.path, kinds={LogEntry})
+    assert (entry.level, entry.name, entry.message) == (30, "rover_fw.test_recorder", "lidar blind")
+    assert entry.file.endswith("test_recorder.py") and entry.line > 0
 
 
 # -- damage ---------------------------------------------------------------------------
@@ -296,7 +358,8 @@ def test_not_an_mcap_file_and_an_empty_file_are_named(tmp_path: Path) -> None:
 
 def test_an_undecodable_message_is_skipped_and_named(tmp_path: Path) -> None:
     rec = Recorder(tmp_path / "m.mcap", FAST, step_clock())
-    rec._writer.add_message(rec._channels["/command/motion"], 1, b'{"vx": "fast"}', 1)
+    assert rec._file is not None
+    rec._file._writer.add_message(rec._file._channels["/command/motion"], 1, b'{"vx": "fast"}', 1)
     rec.motion(MotionCommand(stamp=3.0))
     rec.close()
     recording = Recording(rec.path, kinds={MotionCommand})

@@ -6,6 +6,9 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+RUN_METADATA = "rover_fw.run"  # MCAP metadata: version, profile, time base, config
+RECORDER_METADATA = "rover_fw.recorder"  # written at close: messages written and dropped
+
 
 @dataclass(frozen=True)
 class StateTransition:
@@ -16,6 +19,28 @@ class StateTransition:
     dest: str
     trigger: str = ""
     reason: str = ""
+
+
+@dataclass(frozen=True)
+class LogEntry:
+    """One firmware log record, as the ``/log`` channel keeps it."""
+
+    stamp: float  # rover clock when it was logged
+    level: int  # Python logging level: 10 DEBUG, 20 INFO, 30 WARNING, 40 ERROR, 50 CRITICAL
+    name: str  # the logger
+    message: str
+    file: str = ""
+    line: int = 0
+
+
+@dataclass(frozen=True)
+class MapAlignment:
+    """Where the odometry frame lies in the map; in simulation it follows the ground truth."""
+
+    stamp: float
+    x: float
+    y: float
+    yaw: float
 
 
 @dataclass(frozen=True)

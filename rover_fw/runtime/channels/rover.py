@@ -1,85 +1,146 @@
-"""JSON Schemas of the rover's own channels (no Foxglove well-known schema fits them).
+"""JSON Schemas of the rover's own channels and of the fields it adds to Foxglove's.
 
-Plain numbers and arrays, so Foxglove's Raw Messages, Plot and State Transitions
-panels show them as they are (e.g. plot ``/perception.navigability[0][1]``).
+Written to the rules of Foxglove's JSON-schema channel parser, so every panel can use
+them: each field has exactly one type (no ``["number", "null"]``), arrays are flat
+(no arrays of arrays), every object lists its properties, and no message holds a null.
+A value that may be missing is left out of the message instead.
 """
 
 from __future__ import annotations
 
-from rover_fw.runtime.channels.foxglove import JsonSchema, number_array, time_schema
+from typing import Any
 
-_STAMP = {"type": "number", "description": "seconds on the rover clock"}
-_OPT_STAMP = {"type": ["number", "null"], "description": "capture time of the source frame"}
-_GRID = {"type": "array", "items": number_array("one tile row")}
+JsonSchema = dict[str, Any]
+
+STAMP: JsonSchema = {"type": "number", "description": "rover clock, s (simulated time in sim)"}
+TIME: JsonSchema = {
+    "type": "object",
+    "title": "time",
+    "description": "wall-clock time of the record",
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
+    },
+}
 
 
-def _object(title: str, description: str, properties: dict[str, object]) -> JsonSchema:
+def numbers(description: str) -> JsonSchema:
+    return {"type": "array", "items": {"type": "number"}, "description": description}
+
+
+def integers(description: str) -> JsonSchema:
+    return {"type": "array", "items": {"type": "integer"}, "description": description}
+
+
+def strings(description: str) -> JsonSchema:
+    return {"type": "array", "items": {"type": "string"}, "description": description}
+
+
+def text(description: str) -> JsonSchema:
+    return {"type": "string", "description": description}
+
+
+def number(description: str) -> JsonSchema:
+    return {"type": "number", "description": description}
+
+
+def record(title: str, description: str, properties: dict[str, JsonSchema]) -> JsonSchema:
     return {
         "title": title,
         "description": description,
         "type": "object",
-        "properties": {"timestamp": time_schema("Time of the record"), **properties},
+        "properties": {"timestamp": TIME, "stamp": STAMP, **properties},
     }
 
 
-PERCEPTION = _object(
+GRIDS = ("navigability", "target", "familiarity", "std")
+_TILE = "tile scores, row-major: index = row * cols + col (row 0 near, col 0 left)"
+
+PERCEPTION = record(
     "rover_fw.Perception",
-    "Per-tile score grids of one frame (row 0 near, col 0 left)",
+    "Per-tile scores of one frame",
     {
-        "stamp": _STAMP,
-        "seq": {"type": "integer"},
-        "source": {"type": "string", "description": "clip or oracle (simulation only)"},
-        "navigability": _GRID,
-        "target": _GRID,
-        "familiarity": _GRID,
-        "std": _GRID,
+        "seq": {"type": "integer", "description": "camera frame number"},
+        "source": text("clip or oracle (simulation only)"),
+        "rows": {"type": "integer"},
+        "cols": {"type": "integer"},
+        **{name: numbers(_TILE) for name in GRIDS},
+        "unscored": {
+            "type": "object",
+            "description": "per grid, the indices of tiles without a score (0 above)",
+            "properties": {name: integers("tile indices") for name in GRIDS},
+        },
     },
 )
 
-MOTION_COMMAND = _object(
+_SOURCE_STAMP = number("capture time of the frame decided on (absent: no frame)")
+
+MOTION_COMMAND = record(
     "rover_fw.MotionCommand",
-    "Body-frame velocity decided by the decision layer",
+    "Body-frame velocity decided by the mission",
     {
-        "vx": {"type": "number"},
-        "vy": {"type": "number"},
-        "yaw_rate": {"type": "number"},
-        "stamp": _STAMP,
-        "source_stamp": _OPT_STAMP,
+        "vx": number("m/s forward"),
+        "vy": number("m/s left"),
+        "yaw_rate": number("rad/s counter-clockwise"),
+        "source_stamp": _SOURCE_STAMP,
     },
 )
 
-WHEEL_COMMAND = _object(
+WHEEL_COMMAND = record(
     "rover_fw.WheelCommand",
-    "Per-wheel throttle actually sent to the ESCs (FL, FR, RL, RR)",
+    "Per-wheel throttle actually sent to the ESCs",
     {
-        "throttle": number_array("throttle in [-1, 1] per wheel"),
-        "wheels": {"type": "array", "items": {"type": "string"}},
-        "stamp": _STAMP,
-        "source_stamp": _OPT_STAMP,
+        "throttle": numbers("throttle in [-1, 1], in the order of wheels"),
+        "wheels": strings("front_left, front_right, rear_left, rear_right"),
+        "source_stamp": _SOURCE_STAMP,
     },
 )
 
-STATE_TRANSITION = _object(
+STATE_TRANSITION = record(
     "rover_fw.StateTransition",
     "A mission state machine transition",
     {
-        "stamp": _STAMP,
-        "source": {"type": "string"},
-        "dest": {"type": "string"},
-        "trigger": {"type": "string"},
-        "reason": {"type": "string"},
+        "source": text("state left"),
+        "dest": text("state entered"),
+        "trigger": text("what fired the transition"),
+        "reason": text("why"),
     },
 )
 
-SUPERVISOR_EVENT = _object(
+KEY_VALUE: JsonSchema = {
+    "type": "object",
+    "properties": {"key": text("name"), "value": text("JSON text of the value")},
+}
+
+SUPERVISOR_EVENT = record(
     "rover_fw.SupervisorEvent",
     "A safety supervisor trip, resume or reset",
     {
-        "time": _STAMP,
-        "check": {"type": "string"},
+        "check": text("the check that tripped or cleared"),
         "kind": {"type": "string", "enum": ["trip", "resume", "reset", "reset_refused"]},
-        "reason": {"type": "string"},
+        "reason": text("why"),
         "rule": {"type": "string", "enum": ["auto", "latched"]},
-        "details": {"type": "object"},
+        "details": {"type": "array", "items": KEY_VALUE, "description": "the finding's details"},
     },
 )
+
+#: fields the rover adds to Foxglove messages, so its records read back exactly
+FRAME_EXTRAS: dict[str, JsonSchema] = {
+    "stamp": STAMP,
+    "seq": {"type": "integer", "description": "camera frame number"},
+    "color_order": text("rgb or bgr: the camera's channel order"),
+}
+POSE_EXTRAS: dict[str, JsonSchema] = {
+    "stamp": STAMP,
+    "yaw": number("rad"),
+    "vx": number("m/s forward"),
+    "vy": number("m/s left"),
+    "yaw_rate": number("rad/s"),
+    "distance": number("odometer, m"),
+    "covariance": numbers("x, y, yaw covariance, 3 x 3 row-major"),
+}
+SCAN_EXTRAS: dict[str, JsonSchema] = {
+    "stamp": STAMP,
+    "angles": numbers("the true bearing of each beam, when they are not evenly spaced"),
+}
+STAMP_EXTRA: dict[str, JsonSchema] = {"stamp": STAMP}
