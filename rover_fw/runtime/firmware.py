@@ -33,13 +33,16 @@ from hal.perception import Perception
 from hal.types import Attitude, Frame, MotionCommand, Pose, WheelCommand
 from rover_fw.config.schema import RoverConfig
 from rover_fw.odometry import Odometry
+from rover_fw.runtime.channels import MapAlignment
+from rover_fw.runtime.channels.scene import map_alignment
 from rover_fw.runtime.devices import DeviceSet
 from rover_fw.runtime.gcs.link import GcsCallbacks, GcsLink
 from rover_fw.runtime.gcs.modes import GcsMode
 from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
 from rover_fw.runtime.pipeline import DelayMeter, Pipeline, Stage
-from rover_fw.runtime.recorder import Recorder
+from rover_fw.runtime.recorder import LogForwarder, Recorder
 from rover_fw.runtime.report import ABORTED, MapLayer, MissionSummary, path_length, write_report
+from rover_fw.runtime.sd_notify import SystemdNotifier
 from rover_fw.runtime.supervisor import Supervisor
 from rover_fw.runtime.trips import SupervisorEvent
 from statemachine import Mission
@@ -142,12 +145,20 @@ class Firmware:
                 callbacks=GcsCallbacks(self._gcs_mode, self._gcs_estop, self._gcs_manual),
                 clock=self.clock,
             )
+        self._systemd = SystemdNotifier.from_environment()  # READY=1 and WatchdogSec pings
         self._control = threading.Thread(target=self._control_loop, name="control", daemon=True)
+        self._log_forwarder = (
+            None
+            if recorder is None
+            else LogForwarder(recorder, self.clock, config.recorder.log_level)
+        )
 
     # -- lifetime ------------------------------------------------------------------------
     def start(self) -> None:
         """Start every thread and the mission (initial look-around)."""
         self._perception.reset_mission()
+        if self._log_forwarder is not None:
+            logging.getLogger().addHandler(self._log_forwarder)
         self.supervisor.start()
         if self.gcs is not None:
             self.gcs.start()
@@ -160,12 +171,16 @@ class Firmware:
     def stop(self) -> None:
         """Stop the threads; the supervisor leaves zero throttle on the bus."""
         self._stop.set()
+        self._systemd.stopping()
         self.pipeline.stop()
         if self._control.is_alive():
             self._control.join(timeout=2.0)
         self.supervisor.stop()
         if self.gcs is not None:
             self.gcs.close()
+        if self._log_forwarder is not None:
+            logging.getLogger().removeHandler(self._log_forwarder)
+        self._systemd.close()
         self.log.ended_at = self.clock.now()
 
     def wait(self, timeout_s: float, progress: Callable[[Firmware], None] | None = None) -> bool:
@@ -206,6 +221,7 @@ class Firmware:
                 self._update_odometry(t0)
                 with self._lock:
                     self._step(None)
+                self._systemd.alive()  # only a tick that ran feeds the service watchdog
             except Exception:  # the loop must outlive any bug in one tick
                 log.exception("control tick failed")
             self.clock.sleep(max(0.0, period - (self.clock.now() - t0)))
@@ -242,6 +258,9 @@ class Firmware:
             start = self.log.started_at if self.log.started_at is not None else now
             self.log.trajectory.append((now - start, x, y, yaw))
             if self.recorder is not None:
+                if self._truth is not None:  # the map frame where the simulation says it is
+                    alignment = map_alignment((x, y, yaw), self._pose)
+                    self.recorder.record(MapAlignment(self._pose.stamp, *alignment))
                 self.recorder.pose(self._pose)
 
     # -- callbacks -------------------------------------------------------------------------
@@ -254,6 +273,8 @@ class Firmware:
 
     def _on_look_around(self, result: LookAroundResult) -> None:
         self.log.look_arounds.append(result)
+        if self.recorder is not None:
+            self.recorder.record(result)
 
     def _on_event(self, event: SupervisorEvent) -> None:
         if self.recorder is not None:
@@ -348,6 +369,9 @@ class Firmware:
                 (r.time - start, r.source, r.dest, r.reason) for r in self.log.transitions
             ],
             supervisor_events=trips,
+            recording=self.recorder.path.name
+            if self.recorder is not None and self.recorder.path is not None
+            else None,
             extra={
                 "odometry distance": f"{self._pose.distance:.2f} m" if self._pose else "n/a",
                 "pipeline mode": self.config.pipeline.mode,
