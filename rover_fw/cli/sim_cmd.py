@@ -94,71 +94,24 @@ def _sim(args: argparse.Namespace) -> int:
     config = load_mission_config(args, overrides)
     if config is None:
         return 2
-    from rover_fw.runtime.devices import DeviceSet
-    from rover_fw.runtime.launch import PerceptionUnavailableError, run_mission, try_clip
-    from rover_fw.runtime.oracle_source import OraclePerception
-    from rover_fw.runtime.report import MapLayer
-    from sim_hal.oracle import Oracle
-    from sim_hal.rig import SimRig
-    from sim_hal.world.occupancy import MapError
+    config = config.with_live_view_default(True)  # the live view is on in simulation
+    from rover_fw.eval.sim_mission import SimSetupError, run_sim_mission
+    from rover_fw.runtime.launch import PerceptionUnavailableError
 
     try:
-        choice = try_clip(config, args.target)  # before the renderer starts (see try_clip)
-    except PerceptionUnavailableError as exc:
+        result = run_sim_mission(
+            config,
+            args.map,
+            target=args.target,
+            out_dir=out_dir(args, Path(args.map).stem + "-sim"),
+            timeout_s=args.timeout or config.limits.time_limit_s,
+            start=args.start,
+            target_at=args.target_at,
+            gcs=not args.no_gcs,
+        )
+    except (PerceptionUnavailableError, SimSetupError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    try:
-        rig = SimRig(config, args.map, start=args.start, target_at=args.target_at)
-    except (MapError, KeyError, ValueError, OSError) as exc:
-        print(f"error: cannot build the simulation: {exc}", file=sys.stderr)
-        return 2
-    folder = out_dir(args, Path(args.map).stem + "-sim")
-    try:
-        fw_config = config.with_devices(rig.device_strings())
-        rig.start()
-        devices = DeviceSet.from_config(fw_config, **rig.device_context())
-        try:
-            target = rig.world.target
-            grid = rig.world.occupancy
-
-            def annotate(summary) -> None:
-                summary.contacts = rig.world.contact_count
-                if target is not None:
-                    summary.target_xy = (target.x, target.y)
-                    summary.extra["final distance to target (truth)"] = (
-                        f"{rig.world.target_range():.2f} m"
-                    )
-                summary.extra["map"] = str(args.map)
-                summary.extra["render backend"] = rig.world.backend
-
-            result = run_mission(
-                fw_config,
-                devices,
-                target=args.target,
-                out_dir=folder,
-                timeout_s=args.timeout or config.limits.time_limit_s,
-                perception=choice,
-                oracle=lambda d: OraclePerception(
-                    Oracle(d.camera, fw_config),
-                    fw_config.sim.oracle.descriptor_dim,
-                    fw_config.familiarity,
-                ),
-                truth=rig.truth,
-                layer=MapLayer(
-                    grid.blocked(config.sim.unknown_cells),
-                    grid.resolution,
-                    (grid.origin[0], grid.origin[1]),
-                ),
-                gcs=not args.no_gcs,
-                annotate=annotate,
-            )
-        except PerceptionUnavailableError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        finally:
-            devices.close()
-    finally:
-        rig.close()
     s = result.summary
     print(
         f"{s.outcome}: {s.reason}; {s.path_length_m:.1f} m in {s.duration_s:.1f} s "

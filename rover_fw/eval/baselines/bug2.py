@@ -1,0 +1,80 @@
+"""Bug2: follow the m-line (source -> target); at an obstacle follow its boundary until the
+m-line is met again closer to the target than the hit point, then leave along it.
+
+The leave rule is Lumelsky & Stepanov's: the crossing must be nearer the target than the
+hit point (by more than a step) and give a free step towards the target. RoboSim2D's
+``Bug2`` leaves at any crossing, which can cycle between crossings for ever. Loop
+detection: coming back within two steps of the hit point (after
+``settings.loop_min_steps`` steps) means no such crossing exists - the target is
+unreachable - and so do a new hit at an old hit point and repeating its own way without
+passing the hit point.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rover_fw.eval.baselines.common import BaselineSettings, Finished, Walker, run_walk
+from rover_fw.eval.baselines.wall import (
+    LEFT,
+    VisitMemory,
+    first_free,
+    follow_step,
+    head_for_target,
+    obstacle_ahead,
+)
+from rover_fw.eval.grid import EvalGrid, Point
+from rover_fw.eval.trial import TrialResult, TrialSpec
+
+
+def run(
+    spec: TrialSpec, grid: EvalGrid, settings: BaselineSettings, side: float = LEFT
+) -> TrialResult:
+    line = (spec.source_xy, spec.target_xy)
+    return run_walk(
+        spec, grid, settings, head_for_target(lambda w: follow_to_leave_point(w, side, line))
+    )
+
+
+def follow_to_leave_point(w: Walker, side: float, line: tuple[Point, Point]) -> None:
+    """Follow the obstacle from the hit point until a valid m-line leave point."""
+    hit, step = w.pos, w.settings.step_m
+    closer_than = math.dist(hit, w.target) - step
+    wall = obstacle_ahead(w)
+    heading, length = first_free(w, w.bearing(), side), step  # the bearing is blocked
+    memory = VisitMemory(step, w.settings.loop_min_steps)
+    steps = 0
+    while True:
+        a = w.pos
+        b = (a[0] + length * math.cos(heading), a[1] + length * math.sin(heading))
+        x = m_line_crossing(a, b, line)
+        if x is not None and math.dist(x, w.target) < closer_than:
+            w.move(x)
+            if w.step_ok(np.array([w.bearing()]))[0]:
+                return
+        w.move(b)  # the rest of the step, from the crossing where it did not leave
+        steps += 1
+        if steps >= w.settings.loop_min_steps and math.dist(w.pos, hit) < 2 * step:
+            raise Finished(False, "target unreachable: back at the hit point")
+        if memory.add_run(a, w.pos, w.heading):
+            raise Finished(False, "loop: circling without coming back to the hit point")
+        heading, length = follow_step(w, side, wall)
+
+
+def m_line_crossing(a: Point, b: Point, line: tuple[Point, Point]) -> Point | None:
+    """Where the move ``a -> b`` crosses the m-line segment, if it does."""
+    (sx, sy), (tx, ty) = line
+    dx, dy = tx - sx, ty - sy
+
+    def side_of(p: Point) -> float:
+        return dx * (p[1] - sy) - dy * (p[0] - sx)
+
+    fa, fb = side_of(a), side_of(b)
+    if fa * fb > 0 or fa == fb:
+        return None
+    f = fa / (fa - fb)
+    x = (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+    along = ((x[0] - sx) * dx + (x[1] - sy) * dy) / (dx * dx + dy * dy)
+    return x if 0.0 <= along <= 1.0 else None
