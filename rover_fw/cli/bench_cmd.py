@@ -1,8 +1,9 @@
-"""``rover-fw bench``: run the benchmark suites and print a table of medians.
+"""``rover-fw bench``: the paper's performance table, or benchmark suites and their medians.
 
-A suite is a file ``tests/bench/test_*.py`` of the source tree (pytest-benchmark
-tests), named ``test_bench_<suite>.py`` or ``test_<suite>_bench.py``; a part adds
-its suite by adding such a file, nothing here changes. Benchmarks never assert on
+Without a suite it measures the pipeline table (``bench_table.py``). A suite is a file
+``tests/bench/test_*.py`` of the source tree (pytest-benchmark tests), named
+``test_bench_<suite>.py`` or ``test_<suite>_bench.py``; a part adds its suite by adding
+such a file, nothing here changes; ``all`` runs every suite. Benchmarks never assert on
 time: they measure, this prints.
 """
 
@@ -32,13 +33,40 @@ def suites(bench_dir: Path = BENCH_DIR) -> dict[str, Path]:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("bench", help="run the benchmarks and print their medians")
-    parser.add_argument("suite", nargs="*", help="suites to run (default: all); see --list")
+    parser = sub.add_parser(
+        "bench", help="the paper's performance table here, or benchmark suites' medians"
+    )
+    parser.add_argument(
+        "suite", nargs="*", help="suites to run, or all (default: the performance table); --list"
+    )
     parser.add_argument("--list", action="store_true", help="list the suites and exit")
     parser.add_argument("-k", dest="keyword", help="only benchmarks matching this pytest -k")
     parser.add_argument("--json", help="also keep pytest-benchmark's JSON here")
-    parser.add_argument("--markdown", help="also write the table to this Markdown file")
+    parser.add_argument("--markdown", help="also write the suites' table to this Markdown file")
+    _table_arguments(parser)
     parser.set_defaults(func=_bench)
+
+
+def _table_arguments(parser: argparse.ArgumentParser) -> None:
+    table = parser.add_argument_group("the performance table (rover-fw bench without a suite)")
+    table.add_argument("--frames", type=int, default=30, help="decisions measured per row")
+    table.add_argument(
+        "--repeat", type=int, default=1, help="alternate the modes in this many runs per row"
+    )
+    table.add_argument("--out", default="out/bench", help="folder for perf.md and perf.json")
+    table.add_argument("--config", help="rover YAML (pipeline threads, grid, control rate)")
+    table.add_argument("--model", default="ViT-B-32", help="open_clip model (random weights)")
+    table.add_argument("--weights", help="an export directory instead of random weights")
+    table.add_argument("--checkpoint", help="the torch checkpoint of --weights, for the torch row")
+    table.add_argument(
+        "--work", default="~/.cache/rover-fw/bench", help="where random weights are built"
+    )
+    table.add_argument(
+        "--encoders", help="only these candidate labels' backends, e.g. onnx,openvino"
+    )
+    table.add_argument(
+        "--mission-s", type=float, default=30.0, help="rover-fw sim run for RSS (0: skip)"
+    )
 
 
 def median_table(report: dict[str, Any], load: tuple[float, float, float] | None = None) -> str:
@@ -76,6 +104,12 @@ def _bench(args: argparse.Namespace) -> int:
         for name, path in found.items():
             print(f"{name:<20} {path}")
         return 0
+    if not args.suite:
+        from rover_fw.cli.bench_table import run
+
+        return run(args)
+    if args.suite == ["all"]:
+        args.suite = list(found)
     unknown = [s for s in args.suite if s not in found]
     if unknown:
         print(
@@ -83,7 +117,7 @@ def _bench(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    files = [str(found[s]) for s in (args.suite or found)]
+    files = [str(found[s]) for s in args.suite]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.json) if args.json else Path(tmp) / "bench.json"
         cmd = [

@@ -12,6 +12,7 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from hal.perception import Embedded, Perception
@@ -110,6 +111,10 @@ class PerceptionFrontend:
     ) -> PerceptionFrontend:
         """Build everything from the rover config; ``target_text`` overrides prompts.target_text."""
         pipe, prompts = config.pipeline, config.prompts
+        if pipe.slicer_threads is not None:
+            # One thread: the six tile resizes are too small to split (3.9 ms on one thread,
+            # 5.8 ms on two, best of 100 here) and a second thread takes the encoder's core.
+            cv2.setNumThreads(pipe.slicer_threads)
         encoder = encoder or build_encoder(pipe)
         slicer = Slicer(pipe.grid_rows, pipe.grid_cols, pipe.overlap, encoder.input_spec)
         cache = TextEmbeddingCache(Path(prompts.cache_dir).expanduser())

@@ -22,7 +22,7 @@ from rover_fw.config.schema import RoverConfig
 from rover_fw.perception.encoders.base import EncoderError
 from rover_fw.runtime.devices import DeviceSet
 from rover_fw.runtime.firmware import Firmware, PerceptionSource
-from rover_fw.runtime.recorder import Recorder
+from rover_fw.runtime.recorder import mission_recorder
 from rover_fw.runtime.report import MapLayer, MissionSummary
 
 log = logging.getLogger(__name__)
@@ -163,16 +163,13 @@ def run_mission(
     choice = perception if perception is not None else try_clip(config, target)
     source, label = choose_perception(choice, devices, oracle)
     out_dir.mkdir(parents=True, exist_ok=True)
-    recorder = (
-        Recorder.for_mission(
-            config,
-            devices.clock,
-            name=target,
-            folder=out_dir,
-            metadata={"perception": label, "target": target},
-        )
-        if config.recorder.enabled
-        else None
+    recorder = mission_recorder(
+        config,
+        devices.clock,
+        target=target,
+        folder=out_dir,
+        metadata={"perception": label, "target": target},
+        layer=layer,
     )
     fw = Firmware(
         config,
@@ -195,6 +192,10 @@ def run_mission(
         if recorder is not None:
             recorder.close()
     summary = fw.summary()
+    from rover_fw.runtime.clip_source import PerceptionFrontend  # noqa: PLC0415 - as in build_clip
+
+    if isinstance(source, PerceptionFrontend):  # which backend ran, and why (auto's choice)
+        summary.extra["encoder"] = source.encoder.describe()
     if annotate is not None:
         annotate(summary)
     report = fw.write_report(out_dir, layer, summary)

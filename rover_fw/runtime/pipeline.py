@@ -6,6 +6,12 @@ the stage before it (:class:`LatestSlot`), so a slow stage drops stale frames
 instead of queueing them; in sequential mode one thread runs them back to back,
 for comparison. Every frame carries its capture stamp through the stages, and
 the per-stage times, drops, throughput and decision delay are measured.
+
+A concurrent stage starts its next item just in time for the stage after it
+(:meth:`Pipeline._wait_for_turn`): when that stage is expected to be free, less this
+stage's own time. Without it the slicer cut every camera frame (30 a second, 5 ms
+each) while the encoder took one in ten, and those cycles came off the encoder's
+cores; with it each frame that is sliced is also encoded, and it is the newest one.
 """
 
 from __future__ import annotations
@@ -116,6 +122,8 @@ class Pipeline:
         self.stats = {s.name: StageStats() for s in self._stages}
         self.frames_in = 0
         self._slots: list[LatestSlot[Packet]] = [LatestSlot() for _ in self._stages]
+        self._busy_since: list[float | None] = [None] * len(self._stages)
+        self._turns = threading.Condition()  # notified when a stage takes or finishes an item
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
 
@@ -139,6 +147,8 @@ class Pipeline:
         self._stop.set()
         for slot in self._slots:
             slot.close()
+        with self._turns:
+            self._turns.notify_all()
         deadline = time.monotonic() + timeout
         for t in self._threads:
             t.join(max(0.0, deadline - time.monotonic()))
@@ -206,19 +216,54 @@ class Pipeline:
         inbox = self._slots[index]
         last = index == len(self._stages) - 1
         while not self._stop.is_set():
+            if not last and not self._wait_for_turn(index):
+                return
             try:
                 packet = inbox.get(timeout=0.2)
             except Closed:
                 return
             if packet is None:
                 continue
-            out = self._apply(index, packet)
+            self._set_busy(index, time.perf_counter())
+            try:
+                out = self._apply(index, packet)
+            finally:
+                self._set_busy(index, None)
             if out is None:
                 continue
             if last:
                 self._deliver(out)
             else:
                 self._slots[index + 1].put(out)
+
+    def _set_busy(self, index: int, since: float | None) -> None:
+        with self._turns:
+            self._busy_since[index] = since
+            self._turns.notify_all()
+
+    def _wait_for_turn(self, index: int) -> bool:
+        """Wait until stage ``index``'s next result would be taken as soon as it is ready.
+
+        That is: the next stage has taken the previous result, and is expected to finish
+        its item (its median time after it started) within this stage's median time (half
+        again as margin). Until both stages have times, there is no waiting. False when
+        the pipeline stops meanwhile.
+        """
+        nxt, own = index + 1, self.stats[self._stages[index].name]
+        ahead = self.stats[self._stages[nxt].name]
+        with self._turns:
+            while not self._stop.is_set():
+                if self._slots[nxt].peek() is not None:  # its input still waits to be taken
+                    self._turns.wait(0.2)
+                    continue
+                since = self._busy_since[nxt]
+                if since is None or not (own.seconds and ahead.seconds):
+                    return True
+                wait = since + ahead.median() - 1.5 * own.median() - time.perf_counter()
+                if wait <= 0:
+                    return True
+                self._turns.wait(wait)
+        return False
 
     # -- read-outs ---------------------------------------------------------------
     def dropped(self) -> dict[str, int]:

@@ -1,4 +1,4 @@
-"""Perception benchmarks: slicer, ViT-B-32 encoders (torch fp32, ORT fp32/int8), middlewares.
+"""Perception benchmarks: ViT-B-32 encoders (torch, ONNX Runtime, OpenVINO variants), middlewares.
 
 Run with ``rover-fw bench perception`` (or ``make bench``). ViT-B-32 with random
 weights stands in for the trained model (same architecture, same cost); the
@@ -56,12 +56,6 @@ def embedded(artefacts, batch) -> Embedded:
     return Embedded(vectors, np.full(6, 30.0, np.float32), 2, 3, stamp=1.0)
 
 
-def test_slicer_640x480_to_6_tiles(benchmark, frame: Frame) -> None:
-    slicer = Slicer()
-    tiles = benchmark(slicer.slice, frame)
-    assert tiles.batch.shape == (6, 3, 224, 224)
-
-
 @pytest.mark.parametrize("threads", [None, 1])
 def test_torch_fp32_6_tiles(benchmark, artefacts, batch, threads: int | None) -> None:
     import torch
@@ -77,12 +71,27 @@ def test_torch_fp32_6_tiles(benchmark, artefacts, batch, threads: int | None) ->
 
 
 @pytest.mark.parametrize("threads", [None, 1])
-@pytest.mark.parametrize("precision", ["fp32", "int8"])
+@pytest.mark.parametrize("precision", ["fp32", "int8", "int8-static"])
 def test_ort_6_tiles(benchmark, artefacts, batch, precision: str, threads: int | None) -> None:
     enc = OrtEncoder(
         artefacts["onnx"], model=MODEL, precision=precision, device="cpu", threads=threads
     )
     benchmark.name = f"ort_{precision}_6_tiles ({threads or 'default'} threads)"
+    out = benchmark.pedantic(enc.encode_images, args=(batch,), **ROUNDS)
+    assert out.shape == (6, 512)
+
+
+@pytest.mark.parametrize("precision", ["fp32", "bf16", "int8-static"])
+def test_openvino_6_tiles(benchmark, artefacts, batch, precision: str) -> None:
+    pytest.importorskip("openvino")
+    from rover_fw.perception.encoders.base import EncoderError
+    from rover_fw.perception.encoders.ov_backend import OpenVinoEncoder
+
+    try:
+        enc = OpenVinoEncoder(artefacts["onnx"], model=MODEL, precision=precision)
+    except EncoderError as exc:  # bf16 on a CPU without it
+        pytest.skip(str(exc))
+    benchmark.name = f"openvino_{precision}_6_tiles (default threads)"
     out = benchmark.pedantic(enc.encode_images, args=(batch,), **ROUNDS)
     assert out.shape == (6, 512)
 

@@ -15,12 +15,23 @@ from rover_fw.cli import main
 from rover_fw.config import load_config_text
 from rover_fw.middleware.prompts import load_database
 from rover_fw.perception.encoders import EncoderError, WeightsError, build_encoder
-from rover_fw.perception.encoders.ort_backend import OrtEncoder, pick_providers
+from rover_fw.perception.encoders.ort_backend import (
+    OrtEncoder,
+    pick_providers,
+    provider_options,
+    session_options,
+)
+from rover_fw.perception.encoders.probe import (
+    REFERENCE_FILE,
+    load_reference,
+    min_cosine,
+    probe_batches,
+)
 
 torch = pytest.importorskip("torch")
 open_clip = pytest.importorskip("open_clip")
 
-from rover_fw.perception.encoders.export import export_model, probe_images  # noqa: E402
+from rover_fw.perception.encoders.export import export_model  # noqa: E402
 from rover_fw.perception.encoders.random_weights import (  # noqa: E402
     TINY_MODEL,
     make_random_checkpoint,
@@ -58,7 +69,7 @@ def _cos(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def test_torch_encoder_gives_unit_vectors(torch_encoder: TorchEncoder) -> None:
-    images = probe_images(torch_encoder.input_spec.size)
+    (images,) = probe_batches(torch_encoder.input_spec, (0,))
     out = torch_encoder.encode_images(images)
     assert out.shape == (6, 64) and out.dtype == np.float32
     np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-5)
@@ -86,7 +97,7 @@ def test_model_id_is_the_checkpoint_hash(
 def test_ort_fp32_agrees_with_torch_per_tile(tiny: dict[str, Path], torch_encoder) -> None:
     enc = OrtEncoder(tiny["onnx"], model=TINY_MODEL, device="auto")
     assert enc.providers[-1] == "CPUExecutionProvider"
-    frame_batch = probe_images(enc.input_spec.size, n=6, seed=11)
+    (frame_batch,) = probe_batches(enc.input_spec, (11,))
     assert (
         _cos(enc.encode_images(frame_batch), torch_encoder.encode_images(frame_batch)).min()
         >= 0.9999
@@ -98,7 +109,7 @@ def test_ort_fp32_agrees_with_torch_per_tile(tiny: dict[str, Path], torch_encode
 def test_ort_int8_agrees_with_torch(tiny: dict[str, Path], torch_encoder) -> None:
     enc = OrtEncoder(tiny["onnx"], model=TINY_MODEL, precision="int8", device="cpu")
     assert enc.text_precision == "fp32" and enc.cache_id.endswith("/fp32")
-    batch = probe_images(enc.input_spec.size, n=6, seed=12)
+    (batch,) = probe_batches(enc.input_spec, (12,))
     assert _cos(enc.encode_images(batch), torch_encoder.encode_images(batch)).min() >= 0.999
     int8_text = OrtEncoder(tiny["onnx"], model=TINY_MODEL, precision="int8", text_precision="int8")
     assert int8_text.cache_id.endswith("/int8")
@@ -109,16 +120,50 @@ def test_ort_int8_agrees_with_torch(tiny: dict[str, Path], torch_encoder) -> Non
 def test_export_writes_metadata_and_measured_agreement(tiny: dict[str, Path]) -> None:
     meta = json.loads((tiny["onnx"] / "rover-clip.json").read_text())
     assert meta["model"] == TINY_MODEL and meta["embed_dim"] == 64
-    assert meta["input"]["size"] == [64, 64] and meta["precisions"] == ["fp32", "int8"]
+    assert meta["input"]["size"] == [64, 64]
+    assert meta["precisions"] == ["fp32", "int8", "int8-static", "fp16"]
+    assert meta["text_precisions"] == ["fp32", "int8"]
     assert meta["agreement_min_cos"]["visual/fp32"] >= 0.9999
+    assert meta["agreement_min_cos"]["visual/fp16"] >= 0.999
     names = {p.name for p in tiny["onnx"].iterdir()}
     assert {
         "visual.onnx",
         "text.onnx",
         "visual.int8.onnx",
+        "visual.int8-static.onnx",
+        "visual.fp16.onnx",
         "text.int8.onnx",
         "tokenizer.json",
+        REFERENCE_FILE,
     } <= names
+
+
+def test_export_stores_torch_embeddings_of_the_probe(tiny, torch_encoder) -> None:
+    """The reference a torch-free rover checks each variant against (auto)."""
+    stored = load_reference(tiny["onnx"] / REFERENCE_FILE)
+    assert stored is not None and stored.shape == (24, 64)
+    live = np.concatenate(
+        [torch_encoder.encode_images(b) for b in probe_batches(torch_encoder.input_spec)]
+    )
+    assert min_cosine(stored, live) >= 0.99999
+    assert OrtEncoder(tiny["onnx"], model=TINY_MODEL, device="cpu").reference() is not None
+
+
+@pytest.mark.parametrize("precision", ["int8-static", "fp16"])
+def test_ort_static_int8_and_fp16_towers_agree_with_torch(tiny, torch_encoder, precision) -> None:
+    """fp16 is the GPU file; run here on the CPU provider (basic fusions) to check the graph."""
+    enc = OrtEncoder(tiny["onnx"], model=TINY_MODEL, precision=precision, device="cpu")
+    batches = probe_batches(enc.input_spec)
+    got = np.concatenate([enc.encode_images(b) for b in batches])
+    ref = np.concatenate([torch_encoder.encode_images(b) for b in batches])
+    assert min_cosine(got, ref) >= 0.999
+    assert enc.cache_id == torch_encoder.cache_id  # text stays fp32: one shared text cache
+
+
+def test_the_batch_reaches_the_runtime_without_a_copy(tiny) -> None:
+    enc = OrtEncoder(tiny["onnx"], model=TINY_MODEL, device="cpu")
+    (batch,) = probe_batches(enc.input_spec, (0,))
+    assert np.shares_memory(enc.check_batch(batch), batch)
 
 
 def test_torch_free_tokenizer_equals_open_clip() -> None:
@@ -136,7 +181,7 @@ def test_torch_free_tokenizer_equals_open_clip() -> None:
     np.testing.assert_array_equal(ours(texts), reference(texts).numpy())
 
 
-def test_importing_the_ort_path_does_not_import_torch(tiny: dict[str, Path]) -> None:
+def test_importing_the_ort_path_does_not_import_torch_or_openvino(tiny: dict[str, Path]) -> None:
     code = f"""
 import sys
 import numpy as np
@@ -144,10 +189,19 @@ from rover_fw.perception.encoders.ort_backend import OrtEncoder
 from rover_fw.runtime.clip_source import PerceptionFrontend
 from rover_fw.cli import build_parser
 build_parser()
+from rover_fw.config import load_config_text
+from rover_fw.perception.encoders import build_encoder
 enc = OrtEncoder({str(tiny["onnx"])!r}, model={TINY_MODEL!r})
 enc.encode_images(np.zeros((2, 3, 64, 64), np.float32))
 enc.encode_texts(["a floor"])
-heavy = sorted(m for m in ("torch", "open_clip", "torchvision") if m in sys.modules)
+auto = build_encoder(load_config_text(
+    "pipeline: {{encoder: onnx, precision: auto, auto_cache: null, "
+    "model: {TINY_MODEL}, weights: {tiny["onnx"]!s}}}"
+).pipeline)
+auto.encode_images(np.zeros((2, 3, 64, 64), np.float32))
+heavy = sorted(
+    m for m in ("torch", "open_clip", "torchvision", "openvino") if m in sys.modules
+)
 print("HEAVY", heavy)
 """
     out = subprocess.run(
@@ -266,6 +320,15 @@ def test_execution_provider_choice() -> None:
     gpu = ["TensorrtExecutionProvider", "CUDAExecutionProvider", "CPUExecutionProvider"]
     assert pick_providers("auto", "fp32", gpu) == gpu
     assert pick_providers("auto", "int8", gpu) == gpu[1:]  # dynamic int8 is no TensorRT graph
+    assert pick_providers("auto", "int8-static", gpu) == gpu  # QDQ is one
+    trt, cuda, cpu = provider_options(gpu, "fp16")
+    assert trt[0] == "TensorrtExecutionProvider" and trt[1]["trt_fp16_enable"] is True
+    assert trt[1]["trt_int8_enable"] is False and trt[1]["trt_engine_cache_enable"] is True
+    assert provider_options(gpu, "int8-static")[0][1]["trt_int8_enable"] is True
+    assert (cuda, cpu) == ("CUDAExecutionProvider", "CPUExecutionProvider")
+    basic = session_options(2, "fp16", cpu=True)
+    assert basic.graph_optimization_level == basic.graph_optimization_level.ORT_ENABLE_BASIC
+    assert session_options(2, "fp16", cpu=False).intra_op_num_threads == 2
     assert pick_providers("cpu", "fp32", gpu) == ["CPUExecutionProvider"]
     assert pick_providers("auto", "fp32", ["CPUExecutionProvider"]) == ["CPUExecutionProvider"]
     with pytest.raises(EncoderError, match="no GPU provider"):
@@ -287,6 +350,8 @@ def test_build_encoder_from_config(tiny: dict[str, Path]) -> None:
     assert isinstance(build_encoder(torch_cfg.pipeline), TorchEncoder)
     with pytest.raises(WeightsError, match="pipeline.weights is not set"):
         build_encoder(load_config_text("pipeline: {encoder: onnx}").pipeline)
+    with pytest.raises(WeightsError, match="openvino but pipeline.weights is not set"):
+        build_encoder(load_config_text("pipeline: {encoder: openvino}").pipeline)
 
 
 def test_cli_model_export_and_random_checkpoint(tmp_path: Path, tiny, capsys) -> None:

@@ -88,7 +88,11 @@ def test_concurrent_mode_drops_stale_frames_and_delivers_in_order() -> None:
         wait_until(lambda: len(delivered) >= 20, timeout=10.0, what="20 packets delivered")
     seqs = [p.seq for p in delivered]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
-    assert pipe.dropped()["inference"] > 0  # the slow stage skipped stale frames
+    assert pipe.dropped()["preprocess"] > 0  # stale camera frames were skipped ...
+    # ... before the slicer, not after it: each frame sliced is also encoded (the slicer
+    # waits for its turn), so no stage burns the slow stage's cores on dropped frames
+    assert pipe.stats["preprocess"].processed <= pipe.stats["inference"].processed + 2
+    assert pipe.dropped()["inference"] == 0
     assert pipe.frames_in > len(delivered)
     assert tracker.max_active >= 2  # stages ran at the same time
     assert set(delivered[0].stage_seconds) == {"preprocess", "inference", "correlation", "decision"}

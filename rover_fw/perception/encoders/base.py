@@ -62,6 +62,8 @@ class Encoder(ABC):
     precision: str = "fp32"
     #: numeric variant of the text tower: part of the text-cache key
     text_precision: str = "fp32"
+    #: how ``pipeline.encoder/precision: auto`` came to this one (None: configured as is)
+    chosen_by: str | None = None
 
     @property
     def input_spec(self) -> InputSpec:
@@ -93,10 +95,17 @@ class Encoder(ABC):
         """M prompts -> M x D unit vectors."""
 
     def describe(self) -> str:
-        """One line for logs and ``rover-fw bench``."""
-        return (
-            f"{type(self).__name__}({self.model_id}, {self.precision}, text {self.text_precision})"
+        """One line for logs, the mission report and ``rover-fw bench``."""
+        line = (
+            f"{type(self).__name__}({self.model_id}, {self.precision}, "
+            f"text {self.text_precision}) on {self.runs_on}"
         )
+        return f"{line}; {self.chosen_by}" if self.chosen_by else line
+
+    @property
+    def runs_on(self) -> str:
+        """The device or execution provider that runs the image tower."""
+        return "CPU"
 
     def check_batch(self, batch: np.ndarray) -> np.ndarray:
         """The batch as contiguous float32, or an error naming the expected shape."""

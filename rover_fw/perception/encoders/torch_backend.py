@@ -57,6 +57,10 @@ class TorchEncoder(Encoder):
         self.precision = precision
         self.text_precision = precision
 
+    @property
+    def runs_on(self) -> str:
+        return str(self.device)
+
     def encode_images(self, batch: np.ndarray) -> np.ndarray:
         x = torch.from_numpy(self.check_batch(batch)).to(self.device, self.dtype)
         with torch.inference_mode():
