@@ -1,13 +1,35 @@
-"""Shared fixtures: the shared test data folder, skipped with a reason where absent."""
+"""Shared fixtures: the shared test data folder, skipped with a reason where absent.
+
+Hypothesis profiles: ``ci`` (the default: hypothesis's own example counts, the fuzz
+tests 200 each, see ``support.fuzzing``) and ``fuzz`` (``HYPOTHESIS_PROFILE=fuzz``, what
+``make fuzz`` runs on the ``fuzz``-marked tests: 10000 each). Both keep failing inputs
+in ``.hypothesis/examples`` (gitignored) and replay them first.
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 import yaml
+from hypothesis import HealthCheck, settings
+from hypothesis.database import DirectoryBasedExampleDatabase
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+EXAMPLES = Path(__file__).resolve().parents[1] / ".hypothesis" / "examples"
+
+_database = DirectoryBasedExampleDatabase(EXAMPLES)
+settings.register_profile("ci", deadline=None, database=_database)
+settings.register_profile(
+    "fuzz",
+    max_examples=10_000,
+    deadline=None,
+    database=_database,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    print_blob=True,
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 @pytest.fixture(scope="session")

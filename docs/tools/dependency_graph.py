@@ -36,7 +36,7 @@ def group(module: str) -> str:
 
 def edges() -> tuple[list[str], list[tuple[str, str]]]:
     """The boxes and the direct imports between them, sorted (the picture is stable)."""
-    graph = grimp.build_graph(*ROOTS)
+    graph = grimp.build_graph(*ROOTS, cache_dir=None)  # no cache folder in the checkout
     pairs = {
         (group(module), group(imported))
         for module in graph.modules

@@ -14,11 +14,12 @@ import time
 from typing import Any
 
 import dronecan
+from dronecan import get_dronecan_data_type
 from dronecan.node import Node
 
 from drivers.esc.can_esc_bus import CanEscBus
 from drivers.esc.can_link import CanLink
-from drivers.esc.dronecan_link import LinkDriver
+from drivers.esc.dronecan_link import CountingTransferManager, LinkDriver
 from drivers.esc.link_from_spec import check_options, link_from_spec
 from hal.devicestring import DeviceSpec, DeviceStringError
 from hal.interfaces import Clock
@@ -80,7 +81,10 @@ class DroneCanEscBus(CanEscBus):
             mode=operational,
         )
         self._node.node_info.name = "rover_fw.esc_bus"
+        #: the node's reassembly: its open transfers are frames still waiting for their end
+        self.transfers = CountingTransferManager.install(self._node, self.health)
         self._node.add_handler(_types().Status, self._on_status)
+        self._node.add_transfer_hook(self._on_transfer)
         self._start()
 
     @classmethod
@@ -120,6 +124,14 @@ class DroneCanEscBus(CanEscBus):
             self._node.spin(0)
         except Exception as exc:  # TransferError (CRC, toggle, unknown type) or a bad payload
             self.health.error("bad_transfer", f"{self.name}: {exc}")
+
+    def _on_transfer(self, transfer: Any) -> None:
+        """Count valid DroneCAN traffic an ESC bus does not use (as VESC's ``vesc_other``)."""
+        if (
+            transfer.direction == "rx"
+            and get_dronecan_data_type(transfer.payload) != _types().Status
+        ):
+            self.health.count("other_transfer")
 
     def _on_status(self, event: Any) -> None:
         message = event.message

@@ -178,6 +178,7 @@ class RplidarFramer:
             del buf[:RP_DESCRIPTOR_SIZE]
             if kind == RP_MEASUREMENT:
                 self.descriptor_seen = True
+                self.health.count("descriptors")
                 return True
             self.health.error("unexpected_response", f"RPLIDAR response type {kind:#04x}")
 

@@ -4,7 +4,8 @@ Devices count angles clockwise from their own forward axis; the HAL wants CCW
 from the rover's forward axis, so angle = mount_yaw - device_angle, wrapped to
 (-pi, pi] and sorted. A distance of 0 (no return) or outside [min, max] range is
 ``nan``. The first revolution after start is partial and never published, and a
-revolution with too few samples (resync debris) is dropped and counted.
+revolution with too few samples (resync debris) is dropped and counted, as is one
+that never ends (angles stuck or garbled): its samples would otherwise pile up for ever.
 """
 
 from __future__ import annotations
@@ -17,6 +18,10 @@ from drivers.lidar.framing import Sample
 from hal.interfaces import DeviceHealth
 from hal.settings import LidarSettings
 from hal.types import LaserScan
+
+#: Most samples one revolution may hold: several times any supported head's (LD06 ~450,
+#: RPLIDAR A1 ~720, C1 ~500); more means the angle never wrapped.
+MAX_POINTS_PER_SCAN = 4096
 
 
 class RevolutionAssembler:
@@ -46,6 +51,13 @@ class RevolutionAssembler:
                 self._samples = []
             self._prev_angle = sample.angle_deg
             self._samples.append(sample)
+            if len(self._samples) > MAX_POINTS_PER_SCAN:
+                self.health.error(
+                    "long_scans",
+                    f"no revolution boundary in {MAX_POINTS_PER_SCAN} samples: dropped",
+                )
+                self._samples = []
+                self._seen_boundary = False  # the next boundary ends a partial revolution
         return scans
 
     def _finish(self, stamp: float) -> LaserScan | None:

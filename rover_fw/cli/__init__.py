@@ -25,6 +25,12 @@ COMMANDS = (
     "rover_fw.cli.run_cmd",
     "rover_fw.cli.sim_cmd",
     "rover_fw.cli.replay_cmd",
+    "rover_fw.cli.bundle_cmd",
+    "rover_fw.cli.install_cmd",
+    "rover_fw.cli.uninstall_cmd",
+    "rover_fw.cli.doctor_cmd",
+    "rover_fw.cli.recordings_cmd",
+    "rover_fw.cli.eval_cmd",
 )
 
 

@@ -79,16 +79,19 @@ pipeline:
   grid_rows: 2                          # tile rows: near, far
   grid_cols: 3                          # tile columns: left, centre, right
   overlap: 0.2                          # shared area between neighbouring tiles, as a fraction
-  encoder: onnx                         # onnx (ONNX Runtime) or torch (open_clip)
+  encoder: auto                         # auto (fastest agreeing, measured here), onnx (ONNX Runtime), openvino or torch (open_clip)
   model: ViT-B-32                       # open_clip model name
   pretrained: laion2b_s34b_b79k         # open_clip pretrained tag (hub cache), ignored when weights is set
   weights: null                         # local checkpoint or ONNX directory for offline rovers
-  precision: fp32                       # fp32, fp16 (CUDA) or int8 (ONNX dynamic quantisation)
+  precision: auto                       # auto, fp32, fp16 (CUDA), bf16 (OpenVINO, AMX/AVX512-BF16), int8 (ONNX dynamic) or int8-static (QDQ)
   device: auto                          # cpu, cuda or auto (CUDA when available)
   control_rate_hz: 50                   # rate of the command loop feeding the supervisor
   model_config_file: null               # open_clip model JSON (embed_dim, vision_cfg, text_cfg) for a custom architecture
   tile_resize: shortest                 # tile -> encoder input: shortest (open_clip: resize short side, centre crop) or squash
   encoder_threads: null                 # CPU threads of the encoder; null: library default (all cores), 1 leaves cores to other stages
+  slicer_threads: 1                     # OpenCV threads (process-wide) of the slicer's resizes; null: OpenCV default (all cores)
+  min_agreement: 0.999                  # auto takes a variant only if every probe tile's embedding has this cosine with torch fp32's
+  auto_cache: "~/.cache/rover-fw/encoder-choice.json"  # auto's measured choice per model, CPU and runtimes; null: measure every start
 
 prompts:
   navigability: "builtin:navigability"  # prompt database: builtin:NAME or a YAML path
@@ -122,8 +125,10 @@ supervisor:
   spin_tolerance_m: 0.02                # a turn in place halts only for a return inside robot_radius_m less this
 
 recorder:
-  # One MCAP file per mission (Foxglove-readable JSON channels; docs/safety.md)
+  # One MCAP file per mission, in the report folder (channels and profiles: docs/recording.md)
   enabled: true                         # write a recording for every mission
+  profile: foxglove                     # foxglove: JSON + Foxglove schemas; ros2: CDR + ROS 2 messages (ros2 bag)
+  log_level: INFO                       # firmware log records at or above this go to the /log channel
   folder: recordings                    # where the .mcap files go (relative to the working directory)
   jpeg_quality: 80                      # camera frames are stored as JPEG at this quality (1..100)
   chunk_size_bytes: 65536               # a chunk is closed once it holds this many bytes
@@ -131,6 +136,13 @@ recorder:
   fsync: true                           # fsync after each flush so a power cut keeps the flushed data
   queue_size: 1024                      # messages waiting for the writer thread; beyond it they are dropped, counted
   max_pending_frames: 4                 # camera frames waiting at most; more are dropped first (they are big)
+
+live_view:
+  # The recorder's channels served live over the Foxglove WebSocket protocol (docs/recording.md)
+  enabled: null                         # null: on in rover-fw sim, off in rover-fw run; true/false forces it
+  host: 127.0.0.1                       # address to bind: 127.0.0.1 = this machine only; a LAN address to share
+  port: 8765                            # TCP port (0 = any free port, logged at start)
+  backlog: 256                          # messages queued per client; a slow client loses the oldest, never stalls the rover
 
 mixer:
   # Motion mixer (docs/decision.md): column score D = sum_r w_r (nav - a_f fam - a_s lowstd), w_r ~ row_decay^r
@@ -227,3 +239,17 @@ gcs:
   manual_timeout_s: 0.5                 # MANUAL_CONTROL older than this drives as zero (deadman)
   manual_max_speed_m_s: 0.5             # full stick x or y: this speed (the throttle cap still applies)
   manual_max_yaw_rate_rad_s: 1.0        # full stick r: this yaw rate
+  allowed_system_ids: [255]             # MAVLink system ids taken (others dropped, unauthorized_system); 255: MAVProxy, QGC, teleop
+  allowed_peers: []                     # udpin/udpout: IP or IP:PORT datagrams are taken from ([] = any; others dropped unread)
+
+deploy:
+  # What rover-fw install sets up on the rover's computer (docs/deploying.md)
+  user: rover-fw                        # unprivileged system user the service runs as (created by systemd-sysusers)
+  extra_groups: []                      # groups beyond those the devices need (dialout, video), e.g. a GenTL producer's
+  can_bitrate: 1000000                  # bit/s the install brings the socketcan ESC bus (devices.esc channel) up at
+  can_restart_ms: 100                   # automatic restart after bus-off, ms (0 = stay off until the unit restarts)
+  fc_usb: ["1209:5741", "2dae:*", "26ac:*"]  # VENDOR:PRODUCT[:SERIAL] of the FC's USB; udev names it /dev/rover-fc ([] = keep devices.fc)
+  lidar_usb: ["10c4:ea60"]              # the LiDAR's USB-UART (LD06: CP2102); udev names it /dev/rover-lidar ([] = keep devices.lidar)
+  watchdog_s: 3.0                       # systemd restarts the firmware when its control loop is silent this long
+  recordings_budget_gb: 20.0            # mission folders beyond this total are deleted, oldest first, before each start
+  min_free_gb: 2.0                      # rover-fw doctor warns when less disk than this is free for recordings

@@ -25,6 +25,7 @@ file, line and key.
 from __future__ import annotations
 
 import itertools
+import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -39,6 +40,9 @@ CLOSE = {"[": "]", "(": ")", "{": "}"}
 SET_KEYS = ("templates", *LEVELS.values())
 TOP_KEYS = ("name", "description", "positive", "negative")
 TARGET_PLACEHOLDER = "<target>"
+#: Most prompts one set may expand to: the shipped sets have under 100, and every prompt
+#: is a text-encoder pass, so a template whose combinations explode is refused up front.
+MAX_PROMPTS = 10_000
 _SLOT = re.compile(r"\[([^\[\](){}]*)\]|\(([^\[\](){}]*)\)|\{([^\[\](){}]*)\}")
 _SPECIAL = set("[](){}|")
 _ARTICLE = re.compile(r"\b([Aa]) (?=[AEIOUaeiou])")
@@ -134,6 +138,8 @@ class _Compiler:
                 pieces.append(self.alternatives(content, path))
             pos = match.end()
         pieces.append([self.literal(text[pos:], path)])
+        if math.prod(len(piece) for piece in pieces) > MAX_PROMPTS:
+            raise self.fail(path, f"expands to more than {MAX_PROMPTS} prompts")
         return [_tidy("".join(combo)) for combo in itertools.product(*pieces)]
 
     def literal(self, text: str, path: tuple) -> str:
@@ -163,6 +169,8 @@ class _Compiler:
         for i, value in enumerate(templates):
             text = self.text(value, (*path, "templates", i))
             prompts += self.template(text, body, path, (*path, "templates", i))
+            if len(prompts) > MAX_PROMPTS:
+                raise self.fail((*path, "templates"), f"expand to more than {MAX_PROMPTS} prompts")
         unique = tuple(dict.fromkeys(prompts))
         return unique
 

@@ -18,6 +18,7 @@ from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import Any
 
+import zstandard
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimitExceeded
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
@@ -125,7 +126,14 @@ class Recording:
     def _chunk(self, chunk: Chunk, offset: int) -> Iterator[Record]:
         try:
             inner = breakup_chunk(chunk, validate_crc=True)
-        except (CRCValidationError, McapError, EndOfFile, struct.error, ValueError) as exc:
+        except (
+            CRCValidationError,
+            McapError,
+            EndOfFile,
+            struct.error,
+            ValueError,
+            zstandard.ZstdError,  # damaged compressed data
+        ) as exc:
             self._error("corrupt_chunk", offset, f"chunk skipped: {type(exc).__name__}: {exc}")
             return
         for record in inner:

@@ -191,9 +191,12 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
     if (
         not isinstance(origin, list)
         or len(origin) != 3
-        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)
+        or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in origin
+        )
     ):
-        raise _fail(doc, "origin", f"got {origin!r}, expected [x, y, yaw]")
+        raise _fail(doc, "origin", f"got {origin!r}, expected [x, y, yaw] (finite numbers)")
     occ_th = _number(doc, data, "occupied_thresh", 0.65)
     free_th = _number(doc, data, "free_thresh", 0.196)
     if not 0.0 <= free_th < occ_th <= 1.0:

@@ -3,12 +3,15 @@
 - :mod:`.polling`: ``wait_until``, the one bounded wait for threads and processes.
 - :mod:`.clock`: ``ManualClock``, time that only the test moves.
 - :mod:`.devices`: fake ESC bus, flight controller, LiDAR, camera and perception source.
-- :mod:`.gcs`: ``FakeFirmware``, the firmware behind a ground-station link.
+- :mod:`.gcs`: ``FakeFirmware``, the firmware behind a ground-station link; ``Peer``, a
+  ground station on loopback; ``Signer`` and ``deliver``, signed datagrams handed to a link.
 - :mod:`.grids`: ``perception()``, score grids from a few numbers.
 - :mod:`.mission`: ``MissionRig``, a mission on a manual clock fed tick by tick.
 - :mod:`.links`: a free loopback port; the FC driver's args for a simulated FC.
 - :mod:`.esc_bench`: a real ESC driver against a simulated ESC node (imported on its
   own: it needs python-can and DroneCAN).
+- :mod:`.systemd`: ``verify_units``, ``systemd-analyze verify`` on generated units
+  (imported on its own).
 
 Tests import it as ``support`` (``tests/`` is on the path under pytest); the hand-run
 scripts in ``tests/measure`` as ``tests.support``, hence the relative imports inside.

@@ -17,6 +17,13 @@ def free_udp_port() -> int:
         return int(probe.getsockname()[1])
 
 
+def free_tcp_port() -> int:
+    """A loopback TCP port free right now, for a server the test starts on a known port."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
 def fc_driver_args(link: SimLink, sim: SimFlightController) -> dict[str, str | int]:
     """``MavlinkFlightController`` args that reach ``sim``, which serves ``link``."""
     if link == "pty":

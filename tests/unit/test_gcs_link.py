@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import socket
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from support import wait_until
-from support.gcs import FakeFirmware
+from support.gcs import FakeFirmware, Peer
 
 from hal.perception import Perception
 from hal.types import Attitude, EscTelemetry, Pose
@@ -21,52 +20,6 @@ from rover_fw.runtime.gcs.signing import key_from_passphrase
 from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
 
 KEY = key_from_passphrase("rover-fw test key")
-
-
-class Peer:
-    """A ground station: pymavlink with its own MAVLink 2 codec, optionally signing."""
-
-    def __init__(self, url: str, key: bytes | None = None, system_id: int = 255) -> None:
-        self.conn = mavutil.mavlink_connection(url, source_system=system_id, source_component=190)
-        self.mav = mavlink.MAVLink(self.conn, system_id, 190)
-        self.conn.mav = self.mav
-        if key is not None:
-            self.conn.setup_signing(key, sign_outgoing=True, link_id=7)
-        self.parser = mavlink.MAVLink(None)
-        self.parser.robust_parsing = True
-        self.parser.signing = self.mav.signing  # verifies what the rover signs
-        self.seen: list[mavlink.MAVLink_message] = []
-
-    def poll(self) -> None:
-        data = self.conn.recv()
-        while data:
-            for msg in self.parser.parse_buffer(data) or []:
-                if msg.get_type() != "BAD_DATA":
-                    self.seen.append(msg)
-            data = self.conn.recv()
-
-    def take(
-        self, kind: str, pred: Callable[[mavlink.MAVLink_message], bool] = lambda m: True
-    ) -> mavlink.MAVLink_message | None:
-        """The first ``kind`` message seen so far matching ``pred``, consumed; others stay."""
-        self.poll()
-        for i, msg in enumerate(self.seen):
-            if msg.get_type() == kind and pred(msg):
-                del self.seen[i]
-                return msg
-        return None
-
-    def wait(
-        self, kind: str, pred: Callable[[mavlink.MAVLink_message], bool] = lambda m: True
-    ) -> mavlink.MAVLink_message:
-        return wait_until(
-            lambda: self.take(kind, pred),
-            what=f"a {kind} that matches",
-            interval=0.005,
-        )
-
-    def close(self) -> None:
-        self.conn.close()
 
 
 @pytest.fixture

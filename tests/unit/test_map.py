@@ -107,6 +107,7 @@ MALFORMED = {
     "missing resolution": ({"resolution": None}, "'resolution'"),
     "negative resolution": ({"resolution": -0.05}, "'resolution'"),
     "origin of two numbers": ({"origin": [0, 0]}, "'origin'"),
+    "origin not finite": ({"origin": [0.0, float("nan"), 0.0]}, "'origin'"),
     "bad mode": ({"mode": "binary"}, "'mode'"),
     "bad negate": ({"negate": 2}, "'negate'"),
     "thresholds crossed": ({"free_thresh": 0.9}, "free_thresh"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import fcntl
 import os
 import re
+import socket
 import struct
 import subprocess
 import sys
@@ -19,7 +20,8 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
-from support import wait_until
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from support import ManualClock, wait_until
 from support.gcs import FakeFirmware
 
 from hal.types import Attitude, EscTelemetry
@@ -98,6 +100,13 @@ def sent_axes(rover: FakeFirmware) -> list[tuple[int, int, int]]:
     return [axes_from_motion(c, SCALE) for c in rover.manual_commands()]
 
 
+def teleop(link: GcsLink) -> Terminal:
+    """``rover-fw teleop`` on a pty, connected to ``link``."""
+    port = link.local_address()[1]
+    argv = [sys.executable, "-m", "rover_fw", "teleop", "--connect", f"udpout:127.0.0.1:{port}"]
+    return Terminal([*argv, "--max-time", "90"])
+
+
 @pytest.fixture
 def rig() -> Iterator[tuple[FakeFirmware, GcsLink, Terminal]]:
     esc = tuple(
@@ -114,9 +123,7 @@ def rig() -> Iterator[tuple[FakeFirmware, GcsLink, Terminal]]:
         )
     )
     link = GcsLink(SETTINGS, rover.provide, rover.callbacks()).start()
-    port = link.local_address()[1]
-    argv = [sys.executable, "-m", "rover_fw", "teleop", "--connect", f"udpout:127.0.0.1:{port}"]
-    term = Terminal([*argv, "--max-time", "90"])
+    term = teleop(link)
     try:
         yield rover, link, term
     finally:
@@ -164,6 +171,51 @@ def test_teleop_drives_the_endpoint_through_a_terminal(rig) -> None:
     term.send("Q")
     term.wait(lambda: term.proc.poll() is not None, "teleop quits on Q")
     assert term.proc.returncode == 0
+
+
+def test_a_teleop_that_vanishes_mid_drive_stops_the_rover_within_the_deadman() -> None:
+    # The link's clock is the test's: the deadman is judged on it, not on how fast the
+    # machine is, and "within" is checked on both sides of the timeout.
+    clock = ManualClock(100.0)
+    rover = FakeFirmware(TelemetrySnapshot(state="idle"))
+    link = GcsLink(SETTINGS, rover.provide, rover.callbacks(), clock=clock).start()
+    term = teleop(link)
+    station = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        term.wait(lambda: rover.modes[:1] == [GcsMode.MANUAL], "manual mode requested")
+
+        def driving() -> bool:
+            term.send("w")  # a held key: the terminal repeats it, the teleop keeps driving
+            axes = sent_axes(rover)
+            return bool(axes) and axes[-1] == (300, 0, 0)
+
+        term.wait(driving, "forward command received")
+        term.send("w")
+        term.proc.kill()  # the teleop vanishes mid-drive: no zero, no goodbye
+        term.proc.wait(timeout=DEADLINE_S)
+        # one datagram after everything the teleop sent: once it is seen, all are handled
+        beats = link.health.snapshot().get("gcs_heartbeat", 0)
+        heartbeat = mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3
+        )
+        station.sendto(heartbeat.pack(mavlink.MAVLink(None, 255, 190)), link.local_address())
+        wait_until(
+            lambda: link.health.snapshot().get("gcs_heartbeat", 0) > beats,
+            what="the sentinel heartbeat behind the teleop's last datagram",
+        )
+        assert sent_axes(rover)[-1] == (300, 0, 0)  # it died driving forward
+
+        timeout = SETTINGS.manual_timeout_s
+        clock.advance(0.8 * timeout)
+        assert link.manual_command().vx > 0  # inside the deadman the command holds
+        clock.advance(0.4 * timeout)
+        assert link.manual_command().is_zero()  # past it, the control loop reads zero
+        wait_until(lambda: sent_axes(rover)[-1] == (0, 0, 0), what="the deadman's zero pushed")
+        assert link.health.snapshot().get("manual_timeout") == 1
+    finally:
+        station.close()
+        term.close()
+        link.close()
 
 
 def test_teleop_refuses_a_bad_url_and_a_non_terminal() -> None:

@@ -2,8 +2,9 @@
 
 The firmware hands it a snapshot provider and command callbacks; the link
 never touches a driver. Everything that arrives is checked and counted in
-:attr:`GcsLink.health`: garbage datagrams, bad or missing signatures, commands
-for another system, manual input outside manual mode. None of it raises.
+:attr:`GcsLink.health`: garbage datagrams, bad, missing or replayed signatures,
+packets from a system or peer not allowed, commands for another system, manual
+input outside manual mode. None of it raises.
 """
 
 from __future__ import annotations
@@ -85,6 +86,7 @@ class GcsLink(Device):
             self.health,
             key=key,
             link_id=settings.link_id,
+            allowed_peers=settings.allowed_peers,
         )
         self.signed = key is not None
 
@@ -237,6 +239,14 @@ class GcsLink(Device):
 
     def _dispatch(self, msg: mavlink.MAVLink_message) -> None:
         kind = msg.get_type()
+        sender = msg.get_srcSystem()
+        if sender not in self.settings.allowed_system_ids:
+            self.health.error(
+                "unauthorized_system",
+                f"{kind} from system {sender} dropped: gcs.allowed_system_ids is "
+                f"{list(self.settings.allowed_system_ids)}",
+            )
+            return
         try:
             if kind == "HEARTBEAT":
                 self._on_heartbeat(msg)
