@@ -8,7 +8,7 @@ and report can label oracle runs.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -75,3 +75,10 @@ class Embedded:
     def grid(self, values: np.ndarray) -> np.ndarray:
         """N per-tile values as the rows x cols float32 grid."""
         return np.asarray(values, dtype=np.float32).reshape(self.rows, self.cols)
+
+
+class PlaceMemory(Protocol):
+    """A familiarity memory (the application's familiarity middleware): scores the tiles of
+    a frame against the places seen and memorises them. The oracle takes one of these."""
+
+    def score(self, frame: Embedded) -> np.ndarray: ...

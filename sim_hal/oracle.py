@@ -30,23 +30,16 @@ import logging
 import math
 from collections import Counter
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
-from hal.perception import Embedded, Perception
+from hal.perception import Embedded, Perception, PlaceMemory
 from hal.tiles import InputSpec, Slicer, tile_boxes, tile_std
 from hal.types import Frame
 from sim_hal.camera import RenderedView, SimCamera
 from sim_hal.settings import SimSettings
 
 log = logging.getLogger(__name__)
-
-
-class PlaceMemory(Protocol):
-    """A familiarity memory (the application's familiarity middleware): scores and memorises."""
-
-    def score(self, frame: Embedded) -> np.ndarray: ...
 
 
 TARGET_SEEN_BASE = 0.3

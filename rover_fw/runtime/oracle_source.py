@@ -10,13 +10,9 @@ from __future__ import annotations
 
 from typing import Any, Protocol
 
-from hal.perception import Embedded, Perception
+from hal.perception import Perception, PlaceMemory
 from rover_fw.config.schema import Familiarity
 from rover_fw.middleware.familiarity import FamiliarityMiddleware, FamiliaritySettings
-
-
-class PlaceMemory(Protocol):
-    def score(self, frame: Embedded) -> Any: ...
 
 
 class Oracle(Protocol):
