@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast lint bench fuzz deps-graph bundle clean
+.PHONY: demo test test-fast lint bench fuzz faults soak deps-graph bundle clean
 
 DEMO_MAP    := rover_fw/assets/maps/aws_small_warehouse/map.yaml
 DEMO_TARGET := a brown teddy bear
@@ -52,6 +52,22 @@ bench: $(STAMP)
 # in .hypothesis/ and tried first next time (docs/reliability.md)
 fuzz: $(STAMP)
 	HYPOTHESIS_PROFILE=fuzz $(BIN)/python -m pytest tests/fuzz -m fuzz --timeout 3600 -q
+
+# The fault matrix over whole simulated missions (docs/reliability.md): every fault, judged on
+# the bus, the supervisor, the mission and the recording; writes the docs table to FAULT_TABLE.
+# Mounts a small tmpfs for "disk full" (root only; skipped otherwise). FAULTS_RTF: sim speed.
+FAULT_TABLE ?= out/faults/fault_matrix.md
+faults: $(STAMP)
+	FAULT_TABLE=$(FAULT_TABLE) $(BIN)/python -m pytest tests/e2e/test_fault_matrix.py \
+	  -m "faults or slow" -q
+	@echo "fault table: $(FAULT_TABLE)"
+
+# Simulated missions back to back with random faults for SOAK_MINUTES (30), sampling RSS,
+# threads, open files and the recorder queue; summary and plot in SOAK_OUT (docs/reliability.md)
+SOAK_MINUTES ?= 30
+SOAK_OUT ?= out/soak
+soak: $(STAMP)
+	$(BIN)/python -m tests.measure.soak --minutes $(SOAK_MINUTES) --out $(SOAK_OUT)
 
 # The dependency picture of docs/architecture.md (Mermaid, and an SVG where dot exists)
 deps-graph: $(STAMP)

@@ -26,6 +26,7 @@ class DeviceHealth:
 
     counters: Counter[str] = field(default_factory=Counter)
     last_error: str | None = None
+    _rejected: int = field(default=0, init=False, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
 
     def count(self, name: str, n: int = 1) -> None:
@@ -36,7 +37,19 @@ class DeviceHealth:
         """Count a rejected input or fault under ``name`` and keep its message."""
         with self._lock:
             self.counters[name] += 1
+            self._rejected += 1
             self.last_error = message
+
+    def reject(self, name: str, n: int = 1) -> None:
+        """Count ``n`` rejected inputs that need no message (junk bytes between packets)."""
+        with self._lock:
+            self.counters[name] += n
+            self._rejected += n
+
+    def rejected(self) -> int:
+        """Every rejected input and fault so far (``error`` and ``reject``), for telemetry."""
+        with self._lock:
+            return self._rejected
 
     def snapshot(self) -> dict[str, int]:
         with self._lock:

@@ -9,6 +9,7 @@ matrix, so four noisy wheel speeds give the best body-velocity estimate.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -98,6 +99,10 @@ class Drive:
             stamp=cmd.stamp,
             source_stamp=cmd.source_stamp,
         )
+
+    def body_from_throttle(self, throttle: Sequence[float]) -> tuple[float, float, float]:
+        """Body velocity (vx, vy, yaw_rate) four wheel throttles would drive."""
+        return self.kinematics.to_body(np.asarray(throttle, dtype=float) * self.max_rim_speed)
 
     def body_from_motor_rpm(self, rpm: np.ndarray) -> tuple[float, float, float]:
         """Body velocity from the four motors' measured rpm (for odometry)."""

@@ -270,6 +270,13 @@ def _builtin() -> Iterable[Scheme]:
         "sim_hal.camera:SimCamera",
     )
     yield Scheme("clock", "sim", "sim", "sim", _parse_nothing("sim"), "sim_hal.clock:SimClock")
+    # the lockstep rig's in-process devices (sim_hal/direct): no wire, stepped by its loop
+    for kind, backend in (
+        ("esc", "sim_hal.direct.esc:DirectEscBus"),
+        ("fc", "sim_hal.direct.fc:DirectFlightController"),
+        ("lidar", "sim_hal.direct.lidar:DirectLidar"),
+    ):
+        yield Scheme(kind, "sim", "sim", "sim", _parse_nothing("sim"), backend)
 
 
 for _scheme in _builtin():

@@ -7,8 +7,10 @@ is given) it renders inside the loop's step, so the image and its stamp always
 agree with the world. Without a loop, :meth:`read` renders on demand and, on a
 free-running clock, advances the clock to the next frame time.
 
-Fault hook: :meth:`freeze` -- ``"repeat"`` re-delivers the last image with fresh
-stamps (a frozen sensor behind a live driver), ``"stop"`` delivers nothing.
+Fault hooks: :meth:`freeze` -- ``"repeat"`` re-delivers the last image with fresh
+stamps (a frozen sensor behind a live driver), ``"stop"`` delivers nothing,
+``"black"`` delivers black frames that show nothing (a covered lens);
+:meth:`set_rate` changes the frame rate (a camera dropping to 1 fps).
 The last few renders (RGB, segmentation, depth, camera pose) are kept by
 sequence number for the oracle.
 """
@@ -22,6 +24,8 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import numpy as np
+
 from hal.devicestring import DeviceSpec, DeviceStringError
 from hal.interfaces import Camera
 from hal.types import ColorOrder, Frame
@@ -29,7 +33,7 @@ from sim_hal.clock import SimClock
 from sim_hal.world.engine import CameraImage
 from sim_hal.world.world import World
 
-FreezeMode = Literal["repeat", "stop"]
+FreezeMode = Literal["repeat", "stop", "black"]
 KEEP_VIEWS = 8
 
 
@@ -142,6 +146,9 @@ class SimCamera(Camera):
         if self._frozen == "repeat" and self._latest is not None:
             self._publish(self._latest.image, t, None)
             return
+        if self._frozen == "black":
+            self._publish_black(t)
+            return
         self.capture(t)
 
     def capture(self, t: float | None = None) -> Frame:
@@ -154,6 +161,19 @@ class SimCamera(Camera):
         rgb = image.rgb if self.color_order is ColorOrder.RGB else image.rgb[:, :, ::-1].copy()
         view = (image, eye, yaw, pitch, math.radians(self.hfov_deg))
         return self._publish(rgb, stamp, view)
+
+    def _publish_black(self, t: float) -> Frame:
+        """A black frame whose render saw nothing: no body hit, every pixel at the far plane."""
+        eye, _look = self.world.camera_pose()
+        shape = (self.height, self.width)
+        image = CameraImage(
+            np.zeros((*shape, 3), np.uint8),
+            np.full(shape, -1, np.int32),
+            np.full(shape, self.world.config.sim.far_clip_m, np.float32),
+        )
+        pitch = math.radians(self.world.config.geometry.camera_pitch_deg)
+        yaw = self.world.robot_pose().yaw
+        return self._publish(image.rgb, t, (image, eye, yaw, pitch, math.radians(self.hfov_deg)))
 
     def _publish(self, rgb: Any, stamp: float, view: tuple | None) -> Frame:
         with self._cond:
@@ -173,7 +193,7 @@ class SimCamera(Camera):
     # -- hal.Camera ---------------------------------------------------------------
 
     def read(self, timeout: float = 1.0) -> Frame | None:
-        """Newest frame not returned before, waiting up to ``timeout`` wall seconds."""
+        """Newest frame not returned before, waiting up to ``timeout`` wall seconds (0: poll)."""
         if not self._ticking and not self._closed:
             self._on_demand()
         deadline = time.monotonic() + max(0.0, timeout)
@@ -185,7 +205,8 @@ class SimCamera(Camera):
                     return frame
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    self.health.count("read_timeouts")
+                    if timeout > 0:  # a poll (timeout 0, the lockstep driver) is no timeout
+                        self.health.count("read_timeouts")
                     return None
                 self._cond.wait(left)
         return None
@@ -205,11 +226,20 @@ class SimCamera(Camera):
             return self._views.get(seq)
 
     def freeze(self, mode: FreezeMode | None = "repeat") -> None:
-        """Fault hook: ``repeat`` the last image, ``stop`` delivering, or None to recover."""
-        if mode not in ("repeat", "stop", None):
-            raise ValueError(f"freeze mode must be 'repeat', 'stop' or None, got {mode!r}")
+        """Fault hook: ``repeat`` the last image, ``stop`` delivering, deliver ``black``
+        frames, or None to recover."""
+        if mode not in ("repeat", "stop", "black", None):
+            raise ValueError(f"freeze mode must be 'repeat', 'stop', 'black' or None, got {mode!r}")
         self._frozen = mode
         self.health.count(f"freeze_{mode or 'off'}")
+
+    def set_rate(self, rate_hz: float) -> None:
+        """Fault hook: render ``rate_hz`` frames per simulated second from the next one on."""
+        if not rate_hz > 0:
+            raise ValueError(f"camera rate must be > 0, got {rate_hz}")
+        self.rate_hz = rate_hz
+        self.period = 1.0 / rate_hz
+        self.health.count("rate_changed")
 
     @property
     def frozen(self) -> FreezeMode | None:

@@ -11,10 +11,21 @@ its resize rule, :class:`hal.tiles.Slicer`):
 - target: a tile sees the bear when at least ``target_min_fraction`` of its
   pixels show it no farther than ``target_max_distance_m``; the score is then
   0.3 + 0.7 min(1, fraction / target_full_fraction), otherwise -0.5;
-- place descriptors for the familiarity middleware: random Fourier features of
-  (mean viewed point / ``descriptor_length_m``, view heading / ``descriptor_heading_rad``),
-  unit vectors whose cosine approximates exp(-|difference|^2 / 2), so the same
-  place seen from a similar heading is familiar and others are not.
+- place descriptors for the familiarity middleware: every ``descriptor_stride_px``-th
+  pixel that hit something is placed in the world from its depth and the camera
+  pose and keyed by (the ``descriptor_cell_m`` map cell it lands on, its segment
+  id); the tile's key counts are feature-hashed (seeded buckets and signs) into a
+  ``descriptor_dim`` unit vector, a sketch of the histogram whose cosine with
+  another tile's is about that of the two histograms (plus noise of about
+  1/sqrt(dim)): views of the same place are alike, other places are not, and a
+  close-up of a wall seen before only from afar is a new place. A tile that hit
+  nothing is the zero vector (never memorised).
+
+Ground truth (:mod:`sim_hal.seen_cells`, docs/sim.md): a tile looks at a seen place
+when a tile of a frame at least ``truth_gap_s`` earlier saw nearly the same
+``truth_cell_m`` map cells (histogram cosine at least ``truth_min_cosine``);
+:meth:`Oracle.familiarity_truth` rates the middleware's scores against that (ROC
+AUC) over the frames perceived with a familiarity memory.
 
 Seeded error model (``sim.oracle``): a texture-less wall tile (pixel std below
 ``textureless_std``, mostly wall) is reported navigable with probability
@@ -37,6 +48,7 @@ from hal.perception import Embedded, Perception, PlaceMemory
 from hal.tiles import InputSpec, Slicer, tile_boxes, tile_std
 from hal.types import Frame
 from sim_hal.camera import RenderedView, SimCamera
+from sim_hal.seen_cells import CellGrid, SeenViews, roc_auc
 from sim_hal.settings import SimSettings
 
 log = logging.getLogger(__name__)
@@ -46,6 +58,14 @@ TARGET_SEEN_BASE = 0.3
 TARGET_UNSEEN = -0.5
 _ERROR_STREAM = 1
 _DESCRIPTOR_STREAM = 2
+_HASHES = 4  # buckets per key: two keys sharing one bucket add 1/4 of the noise one would
+
+
+def _mix(h: np.ndarray) -> np.ndarray:
+    """splitmix64's finaliser: uint64 keys to well-spread hashes (arrays wrap silently)."""
+    h = (h ^ (h >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    h = (h ^ (h >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return h ^ (h >> np.uint64(31))
 
 
 @dataclass(frozen=True)
@@ -58,6 +78,35 @@ class TileTruth:
     target_fraction: np.ndarray  # N
     wall_fraction: np.ndarray  # N
     std: np.ndarray  # N, pixel std 0..255 of the slicer's tile
+
+
+@dataclass(frozen=True)
+class ViewPoints:
+    """The world points of a view's sampled pixels that hit something."""
+
+    x: np.ndarray  # M, metres
+    y: np.ndarray  # M
+    seg: np.ndarray  # M, body id
+    tiles: list[np.ndarray]  # per tile, indices of its points (tiles overlap)
+
+
+@dataclass(frozen=True)
+class FamiliarityTruth:
+    """The middleware's familiarity scores against the simulator's seen views, so far."""
+
+    auc: float  # NaN until both seen and unseen tiles were scored
+    tiles: int
+    seen: int  # tiles on seen places
+    mean_seen: float  # mean score of those (NaN when none)
+    mean_unseen: float
+
+    def describe(self) -> str:
+        if self.tiles == 0:
+            return "no tiles scored"
+        return (
+            f"{self.auc:.3f} over {self.tiles} tiles ({self.seen} on seen places); "
+            f"mean score {self.mean_seen:.2f} seen, {self.mean_unseen:.2f} unseen"
+        )
 
 
 class Oracle:
@@ -82,8 +131,15 @@ class Oracle:
         base = self.config.sim.seed if seed is None else seed
         self.rng = np.random.default_rng([base, _ERROR_STREAM])
         feat = np.random.default_rng([base, _DESCRIPTOR_STREAM])
-        self._w = feat.standard_normal((self.settings.descriptor_dim, 4))
-        self._b = feat.uniform(0.0, 2.0 * math.pi, self.settings.descriptor_dim)
+        self._salt = feat.integers(0, 2**63, size=_HASHES + 1, dtype=np.uint64)
+        self.cells = CellGrid(self.world.grid, self.settings.descriptor_cell_m)
+        self.seen = SeenViews(
+            CellGrid(self.world.grid, self.settings.truth_cell_m),
+            round(self.settings.truth_gap_s * camera.rate_hz),
+            self.settings.truth_min_cosine,
+        )
+        self._scores: list[np.ndarray] = []
+        self._labels: list[np.ndarray] = []
         self.stats: Counter[str] = Counter()
         log.info(
             "oracle perception active (simulation only, seed %d): scores come from the renderer",
@@ -160,41 +216,68 @@ class Oracle:
         std = tile_std(self.slicer.resize_tiles(img.rgb))
         return TileTruth(nav, tgt, odepth, tfrac, wfrac, std)
 
-    def descriptors(self, view: RenderedView) -> np.ndarray:
-        """N x D unit place descriptors, one per tile."""
-        s = self.settings
+    def points(self, view: RenderedView) -> ViewPoints:
+        """Where the view's sampled pixels land in the world (far-plane pixels dropped)."""
         img = view.image
         h, w = img.seg.shape
         fx = (w / 2.0) / math.tan(view.hfov / 2.0)
         cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
+        stride = self.settings.descriptor_stride_px
+        v, u = np.mgrid[stride // 2 : h : stride, stride // 2 : w : stride]
+        z = img.depth[v, u].astype(np.float64)
+        seg = img.seg[v, u]
+        keep = (seg >= 0) & (z < self.config.sim.far_clip_m * 0.999)
+        z, u, v, seg = z[keep], u[keep], v[keep], seg[keep]
+        right = (u - cx) / fx * z
+        up = (cy - v) / fx * z
+        fwd = z * math.cos(view.pitch) + up * math.sin(view.pitch)  # level-frame forward
         c, sn = math.cos(view.yaw), math.sin(view.yaw)
-        cp, sp = math.cos(view.pitch), math.sin(view.pitch)
-        far = self.config.sim.far_clip_m
-        feats = np.empty((len(self._boxes(h, w)), 4))
-        for i, (y0, y1, x0, x1) in enumerate(self._boxes(h, w)):
-            v, u = np.mgrid[y0:y1:4, x0:x1:4]
-            z = img.depth[v, u].astype(np.float64)
-            keep = (img.seg[v, u] >= 0) & (z < far * 0.999)
-            heading = view.yaw + math.atan2(cx - (x0 + x1) / 2.0, fx)
-            if keep.any():
-                z, u, v = z[keep], u[keep], v[keep]
-                right = (u - cx) / fx * z
-                up = (cy - v) / fx * z
-                fwd = z * cp + up * sp  # the level-frame forward distance of a pitched view
-                px = view.eye[0] + c * fwd + sn * right
-                py = view.eye[1] + sn * fwd - c * right
-                point = (float(px.mean()), float(py.mean()))
-            else:
-                d = s.open_distance_m
-                point = (view.eye[0] + d * math.cos(heading), view.eye[1] + d * math.sin(heading))
-            feats[i] = (
-                point[0] / s.descriptor_length_m,
-                point[1] / s.descriptor_length_m,
-                math.cos(heading) / s.descriptor_heading_rad,
-                math.sin(heading) / s.descriptor_heading_rad,
-            )
-        z = np.cos(feats @ self._w.T + self._b)
-        return (z / np.linalg.norm(z, axis=1, keepdims=True)).astype(np.float32)
+        x = view.eye[0] + c * fwd + sn * right
+        y = view.eye[1] + sn * fwd - c * right
+        tiles = [
+            np.flatnonzero((v >= y0) & (v < y1) & (u >= x0) & (u < x1))
+            for y0, y1, x0, x1 in self._boxes(h, w)
+        ]
+        return ViewPoints(x, y, seg, tiles)
+
+    def descriptors(self, view: RenderedView, points: ViewPoints | None = None) -> np.ndarray:
+        """N x D unit place descriptors, one per tile (zero for a tile that hit nothing)."""
+        pts = self.points(view) if points is None else points
+        dim = self.settings.descriptor_dim
+        keys = _mix(self.cells.flat(pts.x, pts.y).astype(np.uint64) ^ self._salt[0])
+        keys ^= pts.seg.astype(np.uint64)
+        out = np.zeros((len(pts.tiles), dim), dtype=np.float64)
+        for i, idx in enumerate(pts.tiles):
+            unique, counts = np.unique(keys[idx], return_counts=True)
+            for salt in self._salt[1:]:
+                hashed = _mix(unique ^ salt)
+                sign = np.where(hashed >> np.uint64(63), 1.0, -1.0)
+                bucket = (hashed % np.uint64(dim)).astype(np.int64)
+                out[i] += np.bincount(bucket, sign * counts, dim)
+        norm = np.linalg.norm(out, axis=1, keepdims=True)
+        return (out / np.where(norm > 0, norm, 1.0)).astype(np.float32)
+
+    def _observe(self, view: RenderedView, points: ViewPoints, scores: np.ndarray) -> None:
+        """Label each tile seen/unseen against earlier frames, keep its score, keep its view."""
+        flat = self.seen.cells.flat(points.x, points.y)
+        views = self.seen.views([flat[idx] for idx in points.tiles])
+        self._scores.append(scores.ravel().astype(np.float64))
+        self._labels.append(self.seen.seen(views, view.seq))
+        self.seen.add(views, view.seq)
+
+    def familiarity_truth(self) -> FamiliarityTruth:
+        """ROC AUC (and mean scores) of the familiarity scores against the seen views so far."""
+        if not self._scores:
+            return FamiliarityTruth(math.nan, 0, 0, math.nan, math.nan)
+        scores, labels = np.concatenate(self._scores), np.concatenate(self._labels)
+        seen = int(labels.sum())
+        return FamiliarityTruth(
+            roc_auc(scores, labels),
+            int(labels.size),
+            seen,
+            float(scores[labels].mean()) if seen else math.nan,
+            float(scores[~labels].mean()) if seen < labels.size else math.nan,
+        )
 
     # -- the product ----------------------------------------------------------------
 
@@ -223,11 +306,17 @@ class Oracle:
         truth = self.truth(view)
         nav, tgt = self._errors(truth)
         grid = (self.rows, self.cols)
+        points = self.points(view)
         if familiarity is not None:
             emb = Embedded(
-                self.descriptors(view), truth.std.astype(np.float32), *grid, view.stamp, view.seq
+                self.descriptors(view, points),
+                truth.std.astype(np.float32),
+                *grid,
+                view.stamp,
+                view.seq,
             )
             fam = np.asarray(familiarity.score(emb), dtype=np.float32)
+            self._observe(view, points, fam)
         else:
             fam = np.zeros(grid, dtype=np.float32)
         self.stats["frames"] += 1

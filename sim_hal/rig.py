@@ -31,6 +31,17 @@ from sim_hal.world.world import World
 log = logging.getLogger(__name__)
 
 
+def place_start_and_target(
+    world: World, start: Sequence[float] | str | None, target_at: Sequence[float] | str | None
+) -> None:
+    """Put the robot at ``start`` (a place name or x, y[, yaw]) and the bear at ``target_at``."""
+    if start is not None:
+        place = world.resolve(start)
+        world.set_robot_pose(place.x, place.y, place.yaw or 0.0)
+    if target_at is not None:
+        world.place_target(target_at)
+
+
 class SimRig:
     """World, clock, loop and the simulated devices of one mission."""
 
@@ -55,11 +66,7 @@ class SimRig:
         self, start: Sequence[float] | str | None, target_at: Sequence[float] | str | None
     ) -> None:
         config, world = self.config, self.world
-        if start is not None:
-            place = world.resolve(start)
-            world.set_robot_pose(place.x, place.y, place.yaw or 0.0)
-        if target_at is not None:
-            world.place_target(target_at)
+        place_start_and_target(world, start, target_at)
         self.clock = SimClock(stall_timeout_s=config.sim.clock_stall_timeout_s)
         self.esc_scheme = config.devices.esc.split(":", 1)[0]
         self.can_channel = f"rover-sim-{uuid.uuid4().hex[:8]}"

@@ -24,8 +24,11 @@ class OracleSettings(Section):
     missed_target_prob: Annotated[float, Field(ge=0, le=1)] = 0.1
     score_noise_std: Annotated[float, Field(ge=0, le=1)] = 0.05
     descriptor_dim: Annotated[int, Field(ge=8, le=4096)] = 512
-    descriptor_length_m: Positive = 1.5
-    descriptor_heading_rad: Positive = 0.8
+    descriptor_cell_m: Annotated[float, Field(gt=0, le=5)] = 0.5
+    descriptor_stride_px: Annotated[int, Field(ge=1, le=64)] = 4
+    truth_cell_m: Annotated[float, Field(gt=0, le=5)] = 0.5
+    truth_gap_s: NonNegative = 3.0
+    truth_min_cosine: Annotated[float, Field(gt=0, le=1)] = 0.85
 
     @model_validator(mode="after")
     def _ordered(self) -> OracleSettings:
@@ -43,6 +46,7 @@ class Sim(Section):
     """The simulated world behind the sim devices (sim_hal/world, docs/sim.md)."""
 
     render_backend: Literal["auto", "egl", "tiny"] = "auto"
+    mode: Literal["wire", "lockstep"] = "wire"
     time_step_s: Annotated[float, Field(gt=0, le=0.1)] = 0.01
     real_time_factor: NonNegative = 1.0
     seed: int = 0

@@ -73,12 +73,15 @@ class TargetLock(Section):
     detect_frames: Annotated[int, Field(ge=1, le=100)] = 2
     lost_threshold: Score = 0.1
     lost_timeout_s: Positive = 3.0
-    success_threshold: Score = 0.3
+    success_threshold: Score = 0.6
     success_frames: Annotated[int, Field(ge=1, le=1000)] = 5
     success_range_m: Positive | None = 1.0
     approach_speed_fraction: Fraction = 0.3
     yaw_gain: Positive = 2.0
     search_yaw_rate_rad_s: NonNegative = 0.4
+    target_gain: Positive = 2.0
+    avoid_weight: NonNegative = 1.0
+    steer_temperature: Positive = 0.2
 
     @model_validator(mode="after")
     def _hysteresis(self) -> TargetLock:

@@ -1,10 +1,14 @@
-"""Target lock: steer to the tile column that sees the target, approach, decide success.
+"""Target lock: steer to the tile column that sees the target (around what blocks it),
+approach, decide success.
 
-Success rule (docs/decision.md): the best target score of the near row is at
-least ``success_threshold`` in ``success_frames`` consecutive frames and, when
-``success_range_m`` is set and a forward range is known, that range is at most
-``success_range_m``. The target counts as lost when every tile of a frame
-scores below ``lost_threshold``; lost for ``lost_timeout_s`` ends the lock.
+Success rule (docs/decision.md): the best target score of the near row's
+column(s) straight ahead (those whose centre is within half a column of bearing 0,
+where the LiDAR's forward range is measured) is at least ``success_threshold`` in
+``success_frames`` consecutive frames and, when ``success_range_m`` is set and a
+forward range is known, that range is at most ``success_range_m``. A bear seen beside
+a shelf corner that stands within the range is not a success. The target counts as
+lost when every tile of a frame scores below ``lost_threshold``; lost for
+``lost_timeout_s`` ends the lock.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from hal.perception import Perception
 from hal.types import MotionCommand
 from statemachine.angles import column_bearings
 from statemachine.settings import TargetLock as TargetLockSettings
-from statemachine.ties import side
+from statemachine.ties import level, side
 
 
 class TargetSighting:
@@ -45,6 +49,26 @@ def target_bearing(p: Perception, hfov_rad: float, floor: float) -> float | None
     return float(excess @ column_bearings(p.cols, hfov_rad) / excess.sum())
 
 
+def approach_bearing(p: Perception, hfov_rad: float, s: TargetLockSettings) -> float | None:
+    """Where to drive while the target is in view (rad, CCW positive), around what blocks it.
+
+    Column score ``D_c = target_gain * (target_c - lost_threshold)+ + avoid_weight * nav_c``
+    (target_c the column's best score, nav_c its near-row navigability), softmax at
+    ``steer_temperature``: a clear target column wins, a blocked one loses to the free
+    column beside it, so the rover steers past a shelf corner instead of into it. With
+    ``avoid_weight`` 0 it is :func:`target_bearing`, straight at the target.
+    """
+    excess = np.maximum(p.target.max(axis=0) - s.lost_threshold, 0.0)
+    if excess.sum() <= 0:
+        return None
+    if s.avoid_weight == 0:
+        return target_bearing(p, hfov_rad, s.lost_threshold)
+    score = s.target_gain * excess + s.avoid_weight * p.navigability[0]
+    logits = level(score) / s.steer_temperature  # columns tied with the best weigh the same
+    weights = np.exp(logits) / np.exp(logits).sum()
+    return float((weights - weights[::-1]) @ column_bearings(p.cols, hfov_rad)) / 2.0
+
+
 @dataclass(frozen=True)
 class LockStep:
     command: MotionCommand
@@ -62,6 +86,7 @@ class TargetLockBehaviour:
         self.settings = settings
         self.hfov = hfov_rad
         self.approach_speed = approach_speed
+        self._ahead: dict[int, np.ndarray] = {}
         self.begin(0.0)
 
     def begin(self, now: float) -> None:
@@ -70,9 +95,20 @@ class TargetLockBehaviour:
         self.success_streak = 0
         self._command = MotionCommand(stamp=now)
 
+    def ahead(self, cols: int) -> np.ndarray:
+        """The columns straight ahead: centre within half a column of bearing 0."""
+        if cols not in self._ahead:
+            half = self.hfov / (2 * cols)
+            self._ahead[cols] = np.abs(column_bearings(cols, self.hfov)) <= half + 1e-9
+        return self._ahead[cols]
+
+    def near_ahead(self, p: Perception) -> float:
+        """Best target score of the near row straight ahead."""
+        return float(p.target[0, self.ahead(p.cols)].max())
+
     def _success(self, p: Perception, forward_range: float | None) -> bool:
         s = self.settings
-        near = float(p.target[0].max())
+        near = self.near_ahead(p)
         self.success_streak = self.success_streak + 1 if near >= s.success_threshold else 0
         in_range = (
             s.success_range_m is None or forward_range is None or forward_range <= s.success_range_m
@@ -82,10 +118,12 @@ class TargetLockBehaviour:
     def update(self, now: float, p: Perception | None, forward_range: float | None) -> LockStep:
         s = self.settings
         if p is not None:
-            bearing = target_bearing(p, self.hfov, s.lost_threshold)
-            if bearing is not None:
+            seen_at = target_bearing(p, self.hfov, s.lost_threshold)
+            if seen_at is not None:
+                bearing = approach_bearing(p, self.hfov, s)
+                assert bearing is not None  # the same columns see the target
                 self.last_seen = now
-                self.last_bearing = bearing
+                self.last_bearing = seen_at  # a lost target is searched for where it was
                 speed = self.approach_speed * max(math.cos(bearing), 0.0)
                 self._command = MotionCommand(
                     vx=speed, yaw_rate=s.yaw_gain * bearing, stamp=now, source_stamp=p.stamp
@@ -94,12 +132,12 @@ class TargetLockBehaviour:
                 turn = side(self.last_bearing) * s.search_yaw_rate_rad_s  # dead ahead: left
                 self._command = MotionCommand(yaw_rate=turn, stamp=now, source_stamp=p.stamp)
             if self._success(p, forward_range):
-                near = float(p.target[0].max())
+                near = self.near_ahead(p)
                 rng = "" if forward_range is None else f", forward range {forward_range:.2f} m"
                 return LockStep(
                     MotionCommand(stamp=now, source_stamp=p.stamp),
                     success=True,
-                    reason=f"near-row target {near:.2f} >= {s.success_threshold} "
+                    reason=f"near-row target ahead {near:.2f} >= {s.success_threshold} "
                     f"for {self.success_streak} frames{rng}",
                 )
         unseen = now - self.last_seen

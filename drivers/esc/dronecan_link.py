@@ -77,7 +77,7 @@ class CountingTransferManager(TransferManager):
         key = frame.transfer_key
         open_already = key in self.active_transfers
         if not open_already and not frame.start_of_transfer:
-            self.health.count("orphan_frame")
+            self.health.reject("orphan_frame")
             return None
         if frame.start_of_transfer:
             if open_already:
@@ -166,7 +166,7 @@ class LinkDriver(AbstractDriver):
     def _accept(self, msg: can.Message) -> CANFrame | None:
         """A frame dronecan can parse, or None with the reason counted."""
         if not msg.is_extended_id:
-            self.health.count("foreign_frame")  # DroneCAN uses 29-bit ids only
+            self.health.reject("foreign_frame")  # DroneCAN uses 29-bit ids only
             return None
         if msg.is_remote_frame:
             self.health.error("bad_frame", f"remote frame id {msg.arbitration_id:#x}")

@@ -58,11 +58,11 @@ class Ld06Framer:
             start = buf.find(bytes([LD_HEADER, LD_VER_LEN]))
             if start < 0:
                 keep = 1 if buf[-1] == LD_HEADER else 0
-                self.health.count("garbage_bytes", len(buf) - keep)
+                self.health.reject("garbage_bytes", len(buf) - keep)
                 del buf[: len(buf) - keep]
                 break
             if start:
-                self.health.count("garbage_bytes", start)
+                self.health.reject("garbage_bytes", start)
                 del buf[:start]
             if len(buf) < LD_PACKET_SIZE:
                 break
@@ -72,7 +72,7 @@ class Ld06Framer:
                     "corrupt_packets",
                     f"LD06 packet CRC {packet[-1]:#04x} != computed {crc8(packet[:-1]):#04x}",
                 )
-                self.health.count("garbage_bytes")
+                self.health.reject("garbage_bytes")
                 del buf[0]
                 continue
             _freq, points = ldrobot_ld14p.parse_packet(packet)
@@ -112,7 +112,7 @@ class RplidarFramer:
                 if len(buf) < 2 * RP_NODE_SIZE:
                     break
                 if not self._aligned(bytes(buf[: 2 * RP_NODE_SIZE])):
-                    self.health.count("garbage_bytes")
+                    self.health.reject("garbage_bytes")
                     del buf[0]
                     self._skipped += 1
                     if self._skipped > RP_FORGET_AFTER_BYTES:
@@ -166,11 +166,11 @@ class RplidarFramer:
             i = buf.find(RP_DESCRIPTOR)
             if i < 0:
                 keep = 1 if buf[-1:] == RP_DESCRIPTOR[:1] else 0
-                self.health.count("garbage_bytes", len(buf) - keep)
+                self.health.reject("garbage_bytes", len(buf) - keep)
                 del buf[: len(buf) - keep]
                 return False
             if i:
-                self.health.count("garbage_bytes", i)
+                self.health.reject("garbage_bytes", i)
                 del buf[:i]
             if len(buf) < RP_DESCRIPTOR_SIZE:
                 return False

@@ -67,6 +67,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--rtf", type=float, default=None, help="simulation real-time factor (default the config's)"
     )
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="VL-Explore missions in lockstep (in-process devices, one thread, repeatable; "
+        "sim.mode lockstep)",
+    )
     parser.set_defaults(func=_eval)
 
 
@@ -107,6 +113,10 @@ def _eval(args: argparse.Namespace) -> int:
         config = load_config(args.config) if args.config else RoverConfig()
     except (ConfigError, OSError) as exc:
         return _fail(str(exc))
+    if args.lockstep:
+        config = config.model_copy(
+            update={"sim": config.sim.model_copy(update={"mode": "lockstep"})}
+        )
     try:
         grid = load_grid(map_path, config.geometry.robot_radius_m)
         if args.pairs is not None:

@@ -77,6 +77,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="real-time factor of the simulation (default sim.real_time_factor)",
     )
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="in-process devices on one thread, as fast as the host allows and repeatable "
+        "(sim.mode lockstep; default: real drivers over the simulated wires)",
+    )
     parser.set_defaults(func=_sim)
 
 
@@ -89,6 +95,8 @@ def _sim(args: argparse.Namespace) -> int:
         sim["seed"] = args.seed
     if args.rtf is not None:
         sim["real_time_factor"] = args.rtf
+    if args.lockstep:
+        sim["mode"] = "lockstep"
     if sim:
         overrides["sim"] = sim
     config = load_mission_config(args, overrides)

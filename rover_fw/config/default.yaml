@@ -110,6 +110,7 @@ familiarity:
   half_life_s: 300.0                    # strength of a place halves after this long unseen; null: no decay
   min_strength: 0.05                    # places whose strength decayed below this are forgotten
   min_std: 4.0                          # tiles with pixel std (0..255) below this (blank walls) are not memorised
+  settle_s: 3.0                         # a place scores only once it is this old: the frames just before are not "explored before"
 
 supervisor:
   halt_distance_m: 0.35                 # LiDAR return closer than this along the motion -> halt
@@ -184,12 +185,15 @@ target_lock:
   detect_frames: 2                      # consecutive sighting frames before navigate/look-around lock on
   lost_threshold: 0.1                   # below this in every tile the frame has lost the target (<= detect)
   lost_timeout_s: 3.0                   # target lost this long -> back to navigate
-  success_threshold: 0.3                # success: a near-row target score at least this ...
+  success_threshold: 0.6                # success: a near-row target score straight ahead at least this ...
   success_frames: 5                     # ... in this many consecutive frames ...
   success_range_m: 1.0                  # ... and the LiDAR range straight ahead at most this (null: vision alone)
   approach_speed_fraction: 0.3          # approach speed as a fraction of throttle_cap x max rim speed
   yaw_gain: 2.0                         # yaw rate (rad/s) per radian of target bearing
   search_yaw_rate_rad_s: 0.4            # turn toward the last bearing while the target is out of view
+  target_gain: 2.0                      # approach column score D_c = target_gain x (target_c - lost_threshold)+ ...
+  avoid_weight: 1.0                     # ... + avoid_weight x near-row navigability_c (0: straight at the target)
+  steer_temperature: 0.2                # softmax temperature over D_c: the approach steers to the best column
 
 ablation:
   look_around: true                     # false: no look-around at all; start drives ahead, a trap fails the mission
@@ -197,6 +201,7 @@ ablation:
 
 sim:                                    # the simulated world behind the sim devices (docs/sim.md)
   render_backend: auto                  # egl (PyBullet EGL plugin, Mesa), tiny (TinyRenderer) or auto (EGL, else tiny)
+  mode: wire                            # wire (real drivers over CAN/MAVLink/serial, threads) or lockstep (in-process devices, one thread, repeatable)
   time_step_s: 0.01                     # simulated seconds per world step (motion and collision sub-steps)
   real_time_factor: 1.0                 # simulated seconds per wall second; 0 = as fast as the host allows
   seed: 0                               # seeds every random choice of the world and the oracle error model
@@ -224,8 +229,11 @@ sim:                                    # the simulated world behind the sim dev
     missed_target_prob: 0.1             # error model: chance a frame misses a visible target
     score_noise_std: 0.05               # Gaussian noise added to every score (then clipped to [-1, 1])
     descriptor_dim: 512                 # length of the unit place descriptors given to the familiarity middleware
-    descriptor_length_m: 1.5            # descriptors of viewed points this far apart have cosine exp(-1/2)
-    descriptor_heading_rad: 0.8         # ... and of view headings this far apart
+    descriptor_cell_m: 0.5              # descriptor = hashed histogram of (map cell of about this size, segment id) of the tile's pixels
+    descriptor_stride_px: 4             # every this-th pixel (rows and columns) goes into the descriptors and the truth
+    truth_cell_m: 0.5                   # ground truth for the familiarity AUC: the map cells (about this size) a tile saw;
+    truth_gap_s: 3.0                    # ... a tile looks at a seen place when a tile at least this much earlier (familiarity.settle_s)
+    truth_min_cosine: 0.85              # ... saw nearly the same cells: histogram cosine at least this
 
 gcs:
   # Ground-station link: the rover as a MAVLink 2 ground rover (MAVProxy, QGroundControl); docs/gcs.md

@@ -86,6 +86,7 @@ class Familiarity(Section):
     half_life_s: Positive | None = 300.0
     min_strength: Annotated[float, Field(ge=0, lt=1)] = 0.05
     min_std: NonNegative = 4.0
+    settle_s: NonNegative = 3.0
 
     @model_validator(mode="after")
     def _floor_below_threshold(self) -> Familiarity:

@@ -77,6 +77,12 @@ RestartSec=5
 RestartPreventExitStatus=1
 # SIGINT stops the mission through its clean path: zero throttle on the bus, report written
 KillSignal=SIGINT
+# the control loop and the supervisor must win the CPU against every other process on the
+# rover: a starved loop ticks late, its halts come late, and the rover holds
+# (docs/reliability.md, "Load"). Nice for processes beside it, CPUWeight (default 100)
+# for other services and sessions under cgroup v2.
+Nice=-10
+CPUWeight=1000
 TimeoutStopSec=15
 NoNewPrivileges=yes
 ProtectSystem=strict

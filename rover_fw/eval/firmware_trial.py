@@ -12,9 +12,11 @@ length is the ground-truth distance driven plus the straight leg on to the targe
 as the baselines count theirs (rover_fw/eval/baselines/common.py); the distance driven
 alone is in ``extra["driven_m"]``.
 
-Missions are not bit-reproducible: the seed fixes the world, the oracle's error model,
-the device models and the start heading, but the drivers' threads race the simulation
-loop in wall time (docs/sim.md, "Time").
+Wire-level missions are not bit-reproducible: the seed fixes the world, the oracle's
+error model, the device models and the start heading, but the drivers' threads race the
+simulation loop in wall time (docs/sim.md, "Time"). Lockstep missions
+(``sim.mode: lockstep``, ``rover-fw eval --lockstep``) are: the same spec gives the same
+mission (docs/sim.md, "Lockstep").
 """
 
 from __future__ import annotations
@@ -95,6 +97,13 @@ def mission_config(spec: TrialSpec, settings: FirmwareSettings) -> RoverConfig:
     return RoverConfig.model_validate(data)
 
 
+def wall_budget(config: RoverConfig) -> float:
+    """Wall seconds a mission may take when the sweep sets none: its time limit in wire
+    mode (which runs at about real time); unbounded in lockstep, whose outcome must not
+    depend on how loaded the host is (the mission's own limits end it in simulated time)."""
+    return math.inf if config.sim.mode == "lockstep" else config.limits.time_limit_s
+
+
 def run_firmware_trial(spec: TrialSpec, settings: FirmwareSettings) -> TrialResult:
     """One VL-Explore mission; one that does not end ``done`` is a failure (length inf)."""
     if spec.method not in ABLATIONS:
@@ -113,7 +122,7 @@ def run_firmware_trial(spec: TrialSpec, settings: FirmwareSettings) -> TrialResu
         settings.map_path,
         target=settings.target_text,
         out_dir=folder,
-        timeout_s=settings.timeout_s or config.limits.time_limit_s,
+        timeout_s=settings.timeout_s or wall_budget(config),
         start=(*spec.source_xy, yaw),
         target_at=spec.target_xy,
     )
@@ -132,11 +141,16 @@ def run_firmware_trial(spec: TrialSpec, settings: FirmwareSettings) -> TrialResu
         extra={
             "report_dir": relative,
             "perception": s.perception_source,
+            "simulation": config.sim.mode,
             "outcome": s.outcome,
             "mission_time_s": s.duration_s,
             "driven_m": s.path_length_m,
             "final_distance_m": final,
             "contacts": s.contacts,
+            "contact_episodes": len(s.contact_episodes),
+            "revisits": s.revisit_share,
+            "proximity_halts": s.proximity_halts,
+            "halts_per_10m": s.halts_per_10m,
             "supervisor_trips": len(s.supervisor_events),
             "halts": sum(1 for _, _, to, _ in s.transitions if to == "halted"),
             "start_heading_deg": math.degrees(yaw),

@@ -23,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from hal.yamlio import YamlError, load_yaml_file
 from rover_fw.eval.trial import TrialSpec
+from sim_hal.world.geodesic import grid_graph
 from sim_hal.world.occupancy import MapError, OccupancyMap, load_map
 
 DEFAULT_RADIUS_M = 0.25  # RoboSim2D's tools/batch.py runs every method with radius=0.25
@@ -174,31 +175,9 @@ class EvalGrid:
 
     @cached_property
     def _graph(self) -> tuple[np.ndarray, csr_matrix]:
-        """Node index per free cell (-1 elsewhere) and the 8-connected sparse graph.
-
-        A diagonal edge needs both side cells free, so paths never cut a wall corner."""
-        h, w = self.shape
-        node = np.full((h, w), -1, dtype=np.int64)
-        node[self.free] = np.arange(int(self.free.sum()))
-        padded = np.pad(self.free, 1, constant_values=False)
-
-        def shifted(dy: int, dx: int) -> np.ndarray:
-            return padded[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
-
-        rows, cols, weights = [], [], []
-        for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-            ok = self.free & shifted(dy, dx)
-            if dx and dy:  # no corner cutting
-                ok &= shifted(dy, 0) & shifted(0, dx)
-            iy, ix = np.nonzero(ok)
-            rows.append(node[iy, ix])
-            cols.append(node[iy + dy, ix + dx])
-            weights.append(np.full(iy.size, self.resolution * math.hypot(dx, dy)))
-        n = int(self.free.sum())
-        graph = coo_matrix(
-            (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-        ).tocsr()
-        return node, graph
+        """Node index per free cell (-1 elsewhere) and the 8-connected sparse graph
+        (:func:`sim_hal.world.geodesic.grid_graph`: paths never cut a wall corner)."""
+        return grid_graph(self.free, self.resolution)
 
     def _distances_from(self, cell: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
         """Dijkstra distances and predecessors from one free cell (cached per cell)."""

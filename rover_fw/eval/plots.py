@@ -19,6 +19,7 @@ from rover_fw.eval.grid import EvalGrid, Pair
 from rover_fw.eval.methods import FIRMWARE_METHODS
 from rover_fw.eval.metrics import success_curve
 from rover_fw.eval.tables import Evaluation
+from rover_fw.runtime.report import view_box
 
 EPS_LINES = (0.0, 0.2, 0.4, 0.6, 0.8)
 CURVES = ("random_walk", "wall_bounce")  # methods also drawn as their R-vs-L curve
@@ -90,13 +91,17 @@ def _draw_map(ax: Axes, grid: EvalGrid) -> None:
 
 
 def draw_pair(ev: Evaluation, grid: EvalGrid, pair: Pair, out: Path) -> Path:
-    """One panel per method: every trial's trajectory on the map (failures in red)."""
+    """One panel per method: every trial's trajectory on the map (failures in red), framed
+    to hold the source, the target and every trajectory of the pair."""
     methods = [m for m in ev.methods if any(len(r.trajectory) > 1 for r in ev.of(m, pair))]
     cols = max(1, min(4, len(methods)))
     rows = max(1, math.ceil(len(methods) / cols))
     fig = Figure(figsize=(3.6 * cols, 3.4 * rows), dpi=100)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
-    xs, ys = zip(pair.source_xy, pair.target_xy, strict=True)
+    shown = [np.asarray([pair.source_xy, pair.target_xy], dtype=float)]
+    for method in methods:
+        shown += [np.asarray(r.trajectory, dtype=float).reshape(-1, 2) for r in ev.of(method, pair)]
+    x0, x1, y0, y1 = view_box(np.concatenate(shown))
     for ax, method in zip(axes, methods, strict=False):
         _draw_map(ax, grid)
         trials = ev.of(method, pair)
@@ -108,9 +113,8 @@ def draw_pair(ev: Evaluation, grid: EvalGrid, pair: Pair, out: Path) -> Path:
         ax.plot(*pair.target_xy, "*", color="#6d4c41", ms=11)
         won = sum(r.success for r in trials)
         ax.set_title(f"{method} ({won}/{len(trials)})", fontsize=8)
-        pad = 3.0
-        ax.set_xlim(min(xs) - pad, max(xs) + pad)
-        ax.set_ylim(min(ys) - pad, max(ys) + pad)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
         ax.set_xticks([])  # the map is the scale; ticks and a tight layout cost most of
         ax.set_yticks([])  # the drawing time (30 pairs on the bundled map)
     for ax in axes[len(methods) :]:

@@ -16,6 +16,7 @@ from rover_fw.runtime.devices import DeviceSet
 from rover_fw.runtime.launch import MissionResult, run_mission, try_clip
 from rover_fw.runtime.oracle_source import OraclePerception
 from rover_fw.runtime.report import MapLayer, MissionSummary
+from sim_hal.direct.rig import LockstepRig
 from sim_hal.oracle import Oracle
 from sim_hal.rig import SimRig
 from sim_hal.world.occupancy import MapError
@@ -38,14 +39,18 @@ def run_sim_mission(
 ) -> MissionResult:
     """Run the unchanged firmware against a :class:`SimRig` on ``map_path`` and write its report.
 
+    ``sim.mode`` picks the wire-level rig (real drivers, threads) or the lockstep one.
     Perception follows ``pipeline.perception``: CLIP where weights exist, else the oracle
     (labelled). The summary gets the simulation's ground truth: contacts, the target's
     position and the final distance to it. Raises :class:`SimSetupError` when the rig
     cannot be built and ``PerceptionUnavailableError`` when CLIP is required but absent.
     """
     choice = try_clip(config, target)  # before the renderer starts (see try_clip)
+    lockstep = config.sim.mode == "lockstep"
     try:
-        rig = SimRig(config, map_path, start=start, target_at=target_at)
+        rig: SimRig | LockstepRig = (LockstepRig if lockstep else SimRig)(
+            config, map_path, start=start, target_at=target_at
+        )
     except (MapError, KeyError, ValueError, OSError) as exc:
         raise SimSetupError(f"cannot build the simulation: {exc}") from exc
     try:
@@ -56,13 +61,17 @@ def run_sim_mission(
         grid = rig.world.occupancy
 
         def annotate(summary: MissionSummary) -> None:
-            summary.contacts = rig.world.contact_count
             if target_place is not None:
                 summary.target_xy = (target_place.x, target_place.y)
                 summary.extra["final distance to target (truth)"] = (
                     f"{rig.world.target_range():.2f} m"
                 )
             summary.extra["map"] = str(map_path)
+            summary.extra["simulation"] = (
+                "lockstep (in-process devices, one thread)"
+                if lockstep
+                else "wire-level (real drivers, threads)"
+            )
             summary.extra["render backend"] = rig.world.backend
 
         try:
@@ -79,6 +88,7 @@ def run_sim_mission(
                     fw_config.familiarity,
                 ),
                 truth=rig.truth,
+                contacts=rig.world,
                 layer=MapLayer(
                     grid.blocked(config.sim.unknown_cells),
                     grid.resolution,
@@ -87,6 +97,7 @@ def run_sim_mission(
                 ),
                 gcs=gcs,
                 annotate=annotate,
+                lockstep=rig if isinstance(rig, LockstepRig) else None,
             )
         finally:
             devices.close()

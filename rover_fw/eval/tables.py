@@ -7,6 +7,8 @@ folders. The overall table gives R, mean L and SPL against ``D_baseline`` (the w
 front's first arrival, as in the paper) and against the geodesic, and EPS; the map
 traversal methods, whose R is set by where the failure limit is drawn, are also read at
 R = 50 % and 80 % (the paper's Table 4). Metric definitions: rover_fw/eval/metrics.py.
+Firmware methods (VL-Explore and its ablations) also get their missions' ground truth:
+body contacts, revisits and LiDAR kill-switch halts per 10 m (:class:`FirmwareStats`).
 """
 
 from __future__ import annotations
@@ -63,11 +65,38 @@ class PairCell:
 
 
 @dataclass(frozen=True)
+class FirmwareStats:
+    """What only a firmware mission measures, over a method's trials (docs/eval.md)."""
+
+    contacts: int  # blocked simulation steps, all trials together
+    episodes: int  # contact episodes (a slide along a wall is one)
+    revisits: float  # mean share of the path driven over cells already driven
+    halts_per_10m: float  # kill-switch halts per 10 m, over all the metres driven
+
+    @classmethod
+    def of(cls, results: Sequence[TrialResult]) -> FirmwareStats | None:
+        """``None`` when no result carries a mission's figures (a baseline)."""
+        mine = [r.extra for r in results if "revisits" in r.extra]
+        if not mine:
+            return None
+        driven = sum(float(e["driven_m"]) for e in mine)
+        halts = sum(int(e["proximity_halts"]) for e in mine)
+        shares = [float(e["revisits"]) for e in mine if math.isfinite(float(e["revisits"]))]
+        return cls(
+            contacts=sum(int(e["contacts"]) for e in mine),
+            episodes=sum(int(e["contact_episodes"]) for e in mine),
+            revisits=float(np.mean(shares)) if shares else math.nan,
+            halts_per_10m=10.0 * halts / driven if driven > 0 else math.nan,
+        )
+
+
+@dataclass(frozen=True)
 class OverallRow:
     method: str
     read_at: float | None  # None: as run; else the success rate it was read at
     summary: Summary
     eps: float  # nan without an EPS model
+    firmware: FirmwareStats | None = None  # firmware methods, as run
 
     @property
     def label(self) -> str:
@@ -137,7 +166,9 @@ def evaluate(
         for rate in (None, *(READ_AT if method in TRAVERSAL else ())) if samples else ():
             summary = summarize(samples, rate)
             if summary is not None:
-                ev.overall.append(OverallRow(method, rate, summary, _eps(ev.eps_model, summary)))
+                firmware = FirmwareStats.of(ev.of(method)) if rate is None else None
+                eps = _eps(ev.eps_model, summary)
+                ev.overall.append(OverallRow(method, rate, summary, eps, firmware))
     return ev
 
 
@@ -229,6 +260,15 @@ def per_pair_markdown(ev: Evaluation) -> str:
 
 
 OVERALL_HEAD = ["R", "L", "L std", "SPL (D_baseline)", "SPL (geodesic)", "EPS"]
+FIRMWARE_HEAD = ["contacts (episodes)", "revisits", "halts / 10 m"]
+
+
+def _firmware_cells(stats: FirmwareStats | None) -> list[str]:
+    if stats is None:
+        return ["-"] * len(FIRMWARE_HEAD)
+    revisits = f"{100 * stats.revisits:.1f} %" if math.isfinite(stats.revisits) else "n/a"
+    contacts = f"{stats.contacts} ({stats.episodes})"
+    return [contacts, revisits, _num(stats.halts_per_10m, 2)]
 
 
 def _overall_values(row: OverallRow) -> list[float]:
@@ -239,14 +279,28 @@ def _overall_values(row: OverallRow) -> list[float]:
 
 def overall_markdown(ev: Evaluation) -> str:
     rows = [
-        [row.label, f"{row.summary.trials:g}", *map(_num, _overall_values(row))]
+        [
+            row.label,
+            f"{row.summary.trials:g}",
+            *map(_num, _overall_values(row)),
+            *_firmware_cells(row.firmware),
+        ]
         for row in ev.overall
     ]
     note = (
         "R: success rate; L: mean inverse path length D_baseline / p over the successes; "
-        f"SPL against D_baseline and against the geodesic; {ev.eps_note}."
+        f"SPL against D_baseline and against the geodesic; {ev.eps_note}. Firmware methods: "
+        "body contacts (blocked simulation steps, and episodes), the mean share of the path "
+        "driven over cells already driven, LiDAR kill-switch halts per 10 m driven."
     )
-    return _markdown("Overall", note, ["method", "trials", *OVERALL_HEAD], rows)
+    head = ["method", "trials", *OVERALL_HEAD, *FIRMWARE_HEAD]
+    return _markdown("Overall", note, head, rows)
+
+
+def _firmware_csv(stats: FirmwareStats | None) -> list[object]:
+    if stats is None:
+        return ["", "", "", ""]
+    return [stats.contacts, stats.episodes, _num(stats.revisits, 4), _num(stats.halts_per_10m, 4)]
 
 
 def write_tables(ev: Evaluation, out_dir: Path) -> list[Path]:
@@ -268,7 +322,9 @@ def write_tables(ev: Evaluation, out_dir: Path) -> list[Path]:
     rows = [
         [row.method, "" if row.read_at is None else row.read_at, f"{row.summary.trials:g}"]
         + [_num(v, 4) for v in (*_overall_values(row), row.summary.limit)]
+        + _firmware_csv(row.firmware)
         for row in ev.overall
     ]
-    _write_csv(written[3], [*head, "eps", "length_limit"], rows)
+    firmware = ["contacts", "contact_episodes", "revisits", "halts_per_10m"]
+    _write_csv(written[3], [*head, "eps", "length_limit", *firmware], rows)
     return written

@@ -5,7 +5,8 @@ and the time t_j it was last seen. With u_j = v_j / |v_j| and, for a frame at
 time t, s_ij = e_i . u_j over the places that existed *before* this frame:
 
 - strength      a_j = 2 ** (-(t - t_j) / half_life)           (1 without decay)
-- score         f_i = max_j a_j * clip((s_ij - floor) / (threshold - floor), 0, 1)
+- settled       m_j = 1 once place j was first memorised at least ``settle_s`` ago, else 0
+- score         f_i = max_j m_j a_j * clip((s_ij - floor) / (threshold - floor), 0, 1)
 - known         tile i is known when max_j s_ij >= threshold; j* = argmax_j s_ij
 - merge (count, the paper's average over s = c_j views)
                 v_j* <- c/(c+1) * v_j* + 1/(c+1) * e_i,   c_j* <- c_j* + 1
@@ -14,7 +15,11 @@ time t, s_ij = e_i . u_j over the places that existed *before* this frame:
 - otherwise tile i becomes a new place (v = e_i, c = 1); t_j <- t for every place touched.
 
 Tiles of one frame never match each other: all tiles are compared with the
-database as it was before the frame, then merged/inserted. Tiles with pixel std
+database as it was before the frame, then merged/inserted. Places not yet settled
+are merged into but do not score: the frame 0.1 s before shows nearly the same view,
+and scoring against it made every tile familiar all the time, so the memory stopped
+telling explored from unexplored (seen in simulation, where familiarity was ~1 on
+almost every tile). Familiar means "explored before", not "seen a moment ago". Tiles with pixel std
 below ``min_std`` (blank walls look alike everywhere) are scored but not
 memorised. Places whose strength fell below ``min_strength`` are forgotten, and
 at ``capacity`` the weakest place makes room: long missions do not saturate (the
@@ -55,6 +60,7 @@ class FamiliaritySettings:
     half_life_s: float | None = 300.0
     min_strength: float = 0.05
     min_std: float = 4.0
+    settle_s: float = 3.0
 
     def __post_init__(self) -> None:
         if not self.floor < self.threshold:
@@ -83,6 +89,7 @@ class FamiliarityMiddleware(Middleware):
         self._units = np.zeros((cap, dim), dtype=np.float32)
         self._counts = np.zeros(cap, dtype=np.int64)
         self._seen = np.zeros(cap, dtype=np.float64)
+        self._born = np.zeros(cap, dtype=np.float64)  # when each place was first memorised
         self.size = 0
         self.evicted = 0
         self.forgotten = 0
@@ -126,7 +133,9 @@ class FamiliarityMiddleware(Middleware):
         s = self.similarities(frame.embeddings)
         st = self.settings
         ramp = np.clip((s - st.floor) / (st.threshold - st.floor), 0.0, 1.0)
-        scores = (ramp * self.strengths(frame.stamp)[None, :]).max(axis=1)
+        settled = self._born[: self.size] <= frame.stamp - st.settle_s
+        weight = np.where(settled, self.strengths(frame.stamp), 0.0)
+        scores = (ramp * weight[None, :]).max(axis=1)
         best = s.argmax(axis=1)
         return scores.astype(np.float32), best, s[np.arange(n), best]
 
@@ -171,6 +180,7 @@ class FamiliarityMiddleware(Middleware):
         self._units[j] = emb / max(float(np.linalg.norm(emb)), 1e-12)
         self._counts[j] = 1
         self._seen[j] = now
+        self._born[j] = now
         self.size += 1
 
     def _forget(self, now: float) -> None:
@@ -184,7 +194,7 @@ class FamiliarityMiddleware(Middleware):
     def _remove(self, j: int) -> None:
         last = self.size - 1
         if j != last:
-            for arr in (self._vectors, self._units, self._counts, self._seen):
+            for arr in (self._vectors, self._units, self._counts, self._seen, self._born):
                 arr[j] = arr[last]
         self.size -= 1
 
@@ -237,6 +247,7 @@ class FamiliarityMiddleware(Middleware):
         memory._units[:keep] = vectors[order] / norms
         memory._counts[:keep] = counts[order]
         memory._seen[:keep] = seen[order]
+        memory._born[:keep] = -np.inf  # a loaded place was explored before: settled at once
         memory.size = keep
         return memory
 

@@ -35,13 +35,21 @@ from rover_fw.config.schema import RoverConfig
 from rover_fw.odometry import Odometry
 from rover_fw.runtime.channels import MapAlignment
 from rover_fw.runtime.channels.scene import map_alignment
+from rover_fw.runtime.contacts import ContactLog, ContactSource, ControlView
 from rover_fw.runtime.devices import DeviceSet
 from rover_fw.runtime.gcs.link import GcsCallbacks, GcsLink
 from rover_fw.runtime.gcs.modes import GcsMode
 from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
 from rover_fw.runtime.pipeline import DelayMeter, Pipeline, Stage
 from rover_fw.runtime.recorder import LogForwarder, Recorder
-from rover_fw.runtime.report import ABORTED, MapLayer, MissionSummary, path_length, write_report
+from rover_fw.runtime.report import (
+    ABORTED,
+    MapLayer,
+    MissionSummary,
+    path_length,
+    revisit_share,
+    write_report,
+)
 from rover_fw.runtime.sd_notify import SystemdNotifier
 from rover_fw.runtime.supervisor import Supervisor
 from rover_fw.runtime.trips import SupervisorEvent
@@ -91,6 +99,7 @@ class Firmware:
         recorder: Recorder | None = None,
         gcs: bool = True,
         truth: Callable[[], tuple[float, float, float]] | None = None,
+        contacts: ContactSource | None = None,
     ) -> None:
         self.config = config
         self.devices = devices
@@ -100,6 +109,8 @@ class Firmware:
         self.recorder = recorder
         self._perception = perception
         self._truth = truth
+        self._contacts = ContactLog(contacts) if contacts is not None else None
+        self._submitted: MotionCommand | None = None  # the newest decision the supervisor got
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self.finished = threading.Event()
@@ -154,16 +165,20 @@ class Firmware:
         )
 
     # -- lifetime ------------------------------------------------------------------------
-    def start(self) -> None:
-        """Start every thread and the mission (initial look-around)."""
+    def start(self, *, threads: bool = True) -> None:
+        """Start the mission (initial look-around) and, unless ``threads`` is false, every
+        thread; without them a lockstep driver calls :meth:`control_tick`,
+        :meth:`process_frame` and the supervisor's ``tick`` in turn
+        (``rover_fw.runtime.lockstep``)."""
         self._perception.reset_mission()
         if self._log_forwarder is not None:
             logging.getLogger().addHandler(self._log_forwarder)
-        self.supervisor.start()
-        if self.gcs is not None:
-            self.gcs.start()
-        self._control.start()
-        self.pipeline.start()
+        if threads:
+            self.supervisor.start()
+            if self.gcs is not None:
+                self.gcs.start()
+            self._control.start()
+            self.pipeline.start()
         with self._lock:
             self.log.started_at = self.clock.now()
             self.mission.start()
@@ -199,10 +214,14 @@ class Firmware:
     def _read_frame(self, timeout: float) -> Frame | None:
         frame = self.devices.camera.read(timeout)
         if frame is not None:
-            self.log.frames += 1
-            if self.recorder is not None:
-                self.recorder.frame(frame)
+            self.count_frame(frame)
         return frame
+
+    def count_frame(self, frame: Frame) -> None:
+        """A frame came from the camera: counted and recorded before perception sees it."""
+        self.log.frames += 1
+        if self.recorder is not None:
+            self.recorder.frame(frame)
 
     def _decide(self, perception: Perception) -> MotionCommand:
         """Pipeline stage 4: the mission decides on a new perception."""
@@ -217,14 +236,30 @@ class Firmware:
         period = 1.0 / self.config.pipeline.control_rate_hz
         while not self._stop.is_set():
             t0 = self.clock.now()
-            try:
-                self._update_odometry(t0)
-                with self._lock:
-                    self._step(None)
-                self._systemd.alive()  # only a tick that ran feeds the service watchdog
-            except Exception:  # the loop must outlive any bug in one tick
-                log.exception("control tick failed")
+            self.control_tick()
             self.clock.sleep(max(0.0, period - (self.clock.now() - t0)))
+
+    def control_tick(self) -> None:
+        """One control period: odometry, then the mission without a new frame."""
+        try:
+            self._update_odometry(self.clock.now())
+            with self._lock:
+                self._step(None)
+            self._systemd.alive()  # only a tick that ran feeds the service watchdog
+        except Exception:  # the loop must outlive any bug in one tick
+            log.exception("control tick failed")
+
+    def process_frame(self, frame: Frame) -> MotionCommand | None:
+        """The pipeline's four stages on one frame, in the caller's thread (lockstep).
+
+        A stage that raises drops the frame, as a failing stage does in the pipeline.
+        """
+        source = self._perception
+        try:
+            return self._decide(source.correlate(source.infer(source.preprocess(frame))))
+        except Exception:
+            log.exception("frame %d: a pipeline stage failed; frame dropped", frame.seq)
+            return None
 
     def _step(self, perception: Perception | None) -> MotionCommand:
         now = self.clock.now()
@@ -237,6 +272,7 @@ class Firmware:
         )
         if self.mission.state == MANUAL or now <= self._fresh_until:
             self.supervisor.submit(command)
+            self._submitted = command
             if self.recorder is not None and perception is not None:
                 self.recorder.motion(command)
         if self.mission.state in TERMINAL or self.supervisor.mission_failed:
@@ -284,6 +320,25 @@ class Firmware:
         self.meter.on_command_sent(command.source_stamp, command.stamp)
         if self.recorder is not None:
             self.recorder.wheel(command)
+        if self._contacts is not None:
+            self._contacts.tick(self._control_view(command))
+
+    def _control_view(self, sent: WheelCommand) -> ControlView:
+        """This tick's command and supervisor view, kept as the context of a contact."""
+        status = self.supervisor.status()
+        decided = self._submitted
+        yaw = self._truth()[2] if self._truth is not None else (self._pose or Pose()).yaw
+        return ControlView(
+            t=status.time - (self.log.started_at or 0.0),
+            command=(0.0, 0.0, 0.0)
+            if decided is None
+            else (decided.vx, decided.vy, decided.yaw_rate),
+            sent=self.supervisor.drive.body_from_throttle(sent.throttle),
+            halted=status.halted,
+            trips=status.reasons,
+            nearest_obstacle_m=status.nearest_obstacle_m,
+            yaw=yaw,
+        )
 
     def _gcs_mode(self, mode: GcsMode) -> bool:
         with self._lock:
@@ -325,6 +380,9 @@ class Firmware:
         if self.recorder is not None:
             stats = self.recorder.stats()
             health["recorder"] = stats.failed is None and not any(stats.dropped.values())
+        drivers = {"esc": self.devices.esc, "fc": self.devices.fc, "camera": self.devices.camera}
+        if self.devices.lidar is not None:
+            drivers["lidar"] = self.devices.lidar
         reasons = self.supervisor.reasons
         return TelemetrySnapshot(
             state=self.mission.state,
@@ -337,6 +395,7 @@ class Firmware:
             perception=self._last_perception,
             health=health,
             halt_reason=", ".join(reasons) if reasons else None,
+            rejects={name: device.health.rejected() for name, device in drivers.items()},
         )
 
     def summary(self) -> MissionSummary:
@@ -348,6 +407,7 @@ class Firmware:
         outcome = state if state in TERMINAL else ABORTED
         if self.supervisor.mission_failed and outcome != DONE:
             outcome = FAILED
+        track = [(x, y) for _, x, y, _ in self.log.trajectory]
         trips = [
             (e.time - start, e.check, e.reason)
             for e in self.supervisor.events()
@@ -359,7 +419,7 @@ class Firmware:
             outcome=outcome,
             reason=reason,
             duration_s=end - start,
-            path_length_m=path_length([(x, y) for _, x, y, _ in self.log.trajectory]),
+            path_length_m=path_length(track),
             decision_delay_p50_s=self.meter.percentile(50),
             decision_delay_p95_s=self.meter.percentile(95),
             decisions_per_s=self.meter.throughput(),
@@ -369,6 +429,9 @@ class Firmware:
                 (r.time - start, r.source, r.dest, r.reason) for r in self.log.transitions
             ],
             supervisor_events=trips,
+            contacts=self._contacts.count if self._contacts is not None else 0,
+            contact_episodes=self._contacts.episodes(start) if self._contacts is not None else [],
+            revisit_share=revisit_share(track),
             recording=self.recorder.path.name
             if self.recorder is not None and self.recorder.path is not None
             else None,

@@ -20,8 +20,10 @@ from rich.text import Text
 
 from rover_fw.config.schema import RoverConfig
 from rover_fw.perception.encoders.base import EncoderError
+from rover_fw.runtime.contacts import ContactSource
 from rover_fw.runtime.devices import DeviceSet
 from rover_fw.runtime.firmware import Firmware, PerceptionSource
+from rover_fw.runtime.lockstep import Stepper, run_lockstep
 from rover_fw.runtime.recorder import mission_recorder
 from rover_fw.runtime.report import MapLayer, MissionSummary
 
@@ -151,14 +153,19 @@ def run_mission(
     perception: PerceptionChoice | None = None,
     oracle: OracleFactory | None = None,
     truth: Callable[[], tuple[float, float, float]] | None = None,
+    contacts: ContactSource | None = None,
     layer: MapLayer | None = None,
     gcs: bool = True,
     annotate: Callable[[MissionSummary], None] | None = None,
+    lockstep: Stepper | None = None,
 ) -> MissionResult:
     """Run one mission on opened ``devices`` until it ends or ``timeout_s`` (wall) pass.
 
+    ``truth`` and ``contacts`` are the simulation's ground truth (pose, body contacts);
     ``annotate`` adds what only the caller knows (the simulation's ground truth) to
-    the summary before the report is written.
+    the summary before the report is written. With ``lockstep`` (a simulated world to
+    step) the firmware runs without its threads, in turn with the world
+    (:mod:`rover_fw.runtime.lockstep`).
     """
     choice = perception if perception is not None else try_clip(config, target)
     source, label = choose_perception(choice, devices, oracle)
@@ -180,11 +187,15 @@ def run_mission(
         recorder=recorder,
         gcs=gcs,
         truth=truth,
+        contacts=contacts,
     )
     try:
-        fw.start()
         with ProgressView() as view:
-            ended = fw.wait(timeout_s, progress=view)
+            if lockstep is not None:
+                ended = run_lockstep(fw, lockstep, timeout_s=timeout_s, progress=view)
+            else:
+                fw.start()
+                ended = fw.wait(timeout_s, progress=view)
         if not ended:
             log.warning("mission did not end within %.0f s; stopping", timeout_s)
     finally:

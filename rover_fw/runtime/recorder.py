@@ -102,8 +102,13 @@ class McapSink:
         path.parent.mkdir(parents=True, exist_ok=True)
         self._file: IO[bytes] = open(path, "xb")  # noqa: SIM115 - closed by finish()
         try:
+            # data CRCs: the reader's DataEnd check then names damage that MCAP readers
+            # would otherwise skip without a word (a damaged record opcode)
             self._writer = Writer(
-                self._file, chunk_size=settings.chunk_size_bytes, compression=CompressionType.ZSTD
+                self._file,
+                chunk_size=settings.chunk_size_bytes,
+                compression=CompressionType.ZSTD,
+                enable_data_crcs=True,
             )
             self._writer.start(profile=prof.mcap_profile, library=f"rover-fw/{__version__}")
             self._channels: dict[str, int] = {}

@@ -8,6 +8,10 @@ offset; it is kept in :attr:`Recording.errors` and counted in
 :attr:`Recording.health`, and :func:`read_recording` raises it (by default) only
 after every readable record has been yielded. A chunk whose CRC fails is skipped
 and reading goes on with the next one; a message that does not decode is skipped.
+A record of an unknown type is skipped as MCAP asks, but named (``unknown_record``):
+the recorder writes none, so in our files it is a damaged opcode. A closed file's
+data-section CRC (the recorder writes one) is checked at its DataEnd record
+(``data_crc``), which names damage anywhere before it.
 """
 
 from __future__ import annotations
@@ -16,11 +20,12 @@ import struct
 from collections import Counter
 from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import zstandard
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimitExceeded
-from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
 from hal.interfaces import DeviceHealth
@@ -46,6 +51,25 @@ class RecordingError(ValueError):
         self.offset = offset
         self.problem = problem
         super().__init__(f"{path}: at byte {offset}: {problem}")
+
+
+#: the record opcodes MCAP defines; any other is skipped by its reader
+KNOWN_OPCODES = frozenset(int(op) for op in Opcode)
+#: MCAP's record header: opcode (1 byte) and length (8 bytes)
+RECORD_HEADER = 9
+
+
+class _SkipNamingReader(StreamReader):
+    """mcap's stream reader, noting (offset, opcode, length) of each record it skips."""
+
+    def __init__(self, f: BinaryIO, size: int) -> None:
+        super().__init__(f, emit_chunks=True, record_size_limit=size, validate_crcs=True)
+        self.skipped: list[tuple[int, int, int]] = []
+
+    def _read_record(self, opcode: int, length: int) -> McapRecord | None:
+        if opcode not in KNOWN_OPCODES:
+            self.skipped.append((self._stream.count - RECORD_HEADER, opcode, length))
+        return super()._read_record(opcode, length)
 
 
 class Recording:
@@ -79,26 +103,49 @@ class Recording:
             self._error("truncated", 0, "the file is empty")
             return
         with open(self.path, "rb") as f:
-            records = StreamReader(f, emit_chunks=True, record_size_limit=size).records
+            reader = _SkipNamingReader(f, size)
+            records = reader.records
             while True:
                 offset = f.tell()
+                failure: Exception | None = None
                 try:
-                    record = next(records)
-                except StopIteration:
-                    self.complete = True
-                    return
+                    record = next(records, None)
                 except Exception as exc:  # mcap raises several types; classify by position
-                    self._damage(exc, offset, f.tell(), size)
+                    record, failure = None, exc
+                self._skipped(reader)  # named first: they lie before what stopped the read
+                if failure is not None:
+                    self._damage(failure, offset, f.tell(), size)
+                    return
+                if record is None:
+                    self.complete = True
                     return
                 if isinstance(record, Chunk):
                     yield from self._chunk(record, offset)
                 else:
                     yield from self._record(record, offset)
 
+    def _skipped(self, reader: _SkipNamingReader) -> None:
+        """Name the records mcap skipped as unknown since the last call."""
+        for offset, opcode, length in reader.skipped:
+            self._error(
+                "unknown_record",
+                offset,
+                f"record of unknown type {opcode:#04x} ({length} bytes) skipped: the recorder "
+                "writes none, so its opcode is damaged and its content lost",
+            )
+        reader.skipped.clear()
+
     def _damage(self, exc: Exception, offset: int, position: int, size: int) -> None:
         """Name what stopped the read: a clean end without footer, a cut, or garbage."""
         if isinstance(exc, InvalidMagic) or (offset == 0 and isinstance(exc, struct.error)):
             self._error("not_mcap", offset, "not an MCAP file (bad magic bytes)")
+        elif isinstance(exc, CRCValidationError):
+            self._error(
+                "data_crc",
+                offset,
+                f"the data section's CRC does not match ({exc}): a record before this "
+                "offset is damaged; everything readable was read",
+            )
         elif isinstance(exc, EndOfFile) and offset >= size:
             self._error(
                 "truncated",

@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from rover_fw.runtime.contacts import CONTACT_GAP_S, ContactEpisode
 from statemachine.table import (
     DONE,
     FAILED,
@@ -45,6 +46,15 @@ STATE_COLOURS = {
 }
 #: The outcome of a mission that ended in neither terminal state (stopped, interrupted).
 ABORTED = "aborted"
+#: Revisits: the path is binned into square cells this wide (map frame) ...
+REVISIT_CELL_M = 0.5
+#: ... and a cell counts as driven before once the rover entered it more than this much
+#: path earlier (a straight pass through one cell is at most its diagonal, 0.71 m)
+REVISIT_RECENT_M = 1.0
+#: the supervisor check whose trips are the kill-switch's halts
+PROXIMITY_CHECK = "lidar_proximity"
+#: margin (m) around everything the trajectory plot must show
+PLOT_PAD_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -81,12 +91,26 @@ class MissionSummary:
     look_around_plots: list[str] = field(default_factory=list)  # file names in the folder
     recording: str | None = None  # the mission's MCAP file in the folder (docs/recording.md)
     target_xy: tuple[float, float] | None = None
-    contacts: int = 0
+    contacts: int = 0  # every blocked simulation step (ground truth; 0 off the simulator)
+    contact_episodes: list[ContactEpisode] = field(default_factory=list)
+    revisit_share: float = math.nan  # see revisit_share(); nan for a path under 1 cm
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
         return self.outcome == DONE
+
+    @property
+    def proximity_halts(self) -> int:
+        """How often the LiDAR kill-switch halted the rover."""
+        return sum(1 for _, check, _ in self.supervisor_events if check == PROXIMITY_CHECK)
+
+    @property
+    def halts_per_10m(self) -> float:
+        """Kill-switch halts per 10 m driven (nan before 1 cm of path)."""
+        if self.path_length_m < 0.01:
+            return math.nan
+        return 10.0 * self.proximity_halts / self.path_length_m
 
 
 def path_length(points: Sequence[tuple[float, float]]) -> float:
@@ -94,6 +118,44 @@ def path_length(points: Sequence[tuple[float, float]]) -> float:
     if len(xy) < 2:
         return 0.0
     return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+
+
+def revisit_share(
+    points: Sequence[tuple[float, float]],
+    cell_m: float = REVISIT_CELL_M,
+    recent_m: float = REVISIT_RECENT_M,
+) -> float:
+    """Share of the path driven over cells already driven: back-and-forth, not progress.
+
+    The path is cut into pieces of at most a quarter cell; a piece is a revisit when its
+    midpoint's cell was first entered more than ``recent_m`` of path before it, so
+    driving on through a cell, turning in place and creeping along a wall stay 0.
+    ``nan`` for a path under 1 cm.
+    """
+    xy = np.asarray(points, dtype=float).reshape(-1, 2)
+    seg = np.hypot(*np.diff(xy, axis=0).T) if len(xy) > 1 else np.zeros(0)
+    total = float(seg.sum())
+    if total < 0.01:
+        return math.nan
+    step = cell_m / 4.0
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    ends = np.unique(np.concatenate([s, np.arange(0.0, total, step)]))
+    path = np.column_stack([np.interp(ends, s, xy[:, 0]), np.interp(ends, s, xy[:, 1])])
+    mids = np.floor(0.5 * (path[1:] + path[:-1]) / cell_m).astype(np.int64)
+    first: dict[tuple[int, int], float] = {}
+    again = 0.0
+    for (ix, iy), s0, length in zip(mids.tolist(), ends[:-1], np.diff(ends), strict=True):
+        entered = first.setdefault((ix, iy), float(s0))
+        if s0 - entered > recent_m:
+            again += float(length)
+    return again / total
+
+
+def view_box(points: np.ndarray, pad: float = PLOT_PAD_M) -> tuple[float, float, float, float]:
+    """Axis limits ``(x0, x1, y0, y1)`` that hold every point with ``pad`` around them."""
+    xy = np.asarray(points, dtype=float).reshape(-1, 2)
+    lo, hi = xy.min(axis=0) - pad, xy.max(axis=0) + pad
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
 def _draw_trajectory(summary: MissionSummary, layer: MapLayer | None, out: Path) -> None:
@@ -113,11 +175,18 @@ def _draw_trajectory(summary: MissionSummary, layer: MapLayer | None, out: Path)
         ax.plot(traj[:, 0], traj[:, 1], "-", color="#1565c0", lw=1.6, label="trajectory")
         ax.plot(*traj[0], "o", color="#2e7d32", ms=8, label="start")
         ax.plot(*traj[-1], "s", color="#c62828", ms=7, label="end")
-        pad = 2.0
-        ax.set_xlim(traj[:, 0].min() - pad, traj[:, 0].max() + pad)
-        ax.set_ylim(traj[:, 1].min() - pad, traj[:, 1].max() + pad)
     if summary.target_xy is not None:
         ax.plot(*summary.target_xy, "*", color="#6d4c41", ms=16, label="target")
+    if summary.contact_episodes:
+        hits = np.asarray([(e.x, e.y) for e in summary.contact_episodes])
+        label = f"contact ({len(hits)} episodes)"
+        ax.plot(hits[:, 0], hits[:, 1], "x", color="#d50000", ms=9, mew=2, label=label)
+    shown = [traj] if summary.target_xy is None else [traj, np.asarray([summary.target_xy])]
+    everything = np.concatenate(shown)
+    if len(everything):  # start, target and the whole path, whatever the map's extent
+        x0, x1, y0, y1 = view_box(everything)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -154,6 +223,43 @@ def _fmt(value: float, unit: str = "", scale: float = 1.0, digits: int = 2) -> s
     return "n/a" if not math.isfinite(value) else f"{value * scale:.{digits}f}{unit}"
 
 
+def _motion(m: tuple[float, float, float]) -> str:
+    return f"{m[0]:+.2f}, {m[1]:+.2f}, {m[2]:+.2f}"
+
+
+def _contact_lines(episodes: Sequence[ContactEpisode]) -> list[str]:
+    """The contacts table: one row per episode, the command and the supervisor's view."""
+    if not episodes:
+        return []
+    lines = [
+        "## Contacts",
+        "",
+        "One row per episode (touches of one obstacle less than "
+        f"{CONTACT_GAP_S:g} s apart); bearing: the obstacle's direction, body frame "
+        "(0 ahead, 90 left); command and sent: vx, vy [m/s], yaw rate [rad/s] in the "
+        'control tick before the first touch (docs/safety.md, "Contacts").',
+        "",
+        "| t [s] | for [s] | touches | x, y [m] | touched | bearing | cause "
+        "| command | sent | nearest [m] | supervisor |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for e in episodes:
+        v = e.view
+        command = sent = nearest = "n/a"
+        supervisor = "n/a"
+        if v is not None:
+            command, sent = _motion(v.command), _motion(v.sent)
+            nearest = "none" if v.nearest_obstacle_m is None else f"{v.nearest_obstacle_m:.2f}"
+            supervisor = "; ".join(v.trips) if v.halted else "moving"
+        lines.append(
+            f"| {e.t:.2f} | {e.duration_s:.2f} | {e.contacts} | {e.x:.2f}, {e.y:.2f} "
+            f"| {e.kind} {e.name} | {round(e.bearing_deg):+d} | {e.cause} | {command} | {sent} "
+            f"| {nearest} | {supervisor} |"
+        )
+    lines.append("")
+    return lines
+
+
 def write_report(summary: MissionSummary, folder: Path, layer: MapLayer | None = None) -> Path:
     """Write ``report.md``, ``trajectory.png``, ``timeline.png`` and ``summary.json``."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -178,7 +284,12 @@ def write_report(summary: MissionSummary, folder: Path, layer: MapLayer | None =
         ("frames", str(summary.frames)),
         ("state transitions", str(len(summary.transitions))),
         ("supervisor trips", str(len(summary.supervisor_events))),
-        ("wall contacts", str(summary.contacts)),
+        ("contacts", f"{summary.contacts} in {len(summary.contact_episodes)} episodes"),
+        ("revisits", _fmt(summary.revisit_share, " % of the path", 100, 1)),
+        (
+            "kill-switch halts per 10 m",
+            f"{_fmt(summary.halts_per_10m)} ({summary.proximity_halts} halts)",
+        ),
         (
             "recording",
             f"[{summary.recording}]({summary.recording})" if summary.recording else "none",
@@ -202,6 +313,7 @@ def write_report(summary: MissionSummary, folder: Path, layer: MapLayer | None =
         lines += ["## Look-arounds", ""]
         lines += [f"![look-around {i}]({name})" for i, name in enumerate(summary.look_around_plots)]
         lines.append("")
+    lines += _contact_lines(summary.contact_episodes)
     if summary.transitions:
         lines += ["## Transitions", "", "| t [s] | from | to | why |", "|---|---|---|---|"]
         lines += [f"| {t:.2f} | {a} | {b} | {why} |" for t, a, b, why in summary.transitions]

@@ -5,7 +5,9 @@ pipeline. Each tick it reads the devices once (LiDAR scan, FC link and attitude,
 ESC telemetry, odometry pose), runs every failsafe on that one observation, and
 sends either the newest decided command (capped) or zero throttle. A halt acts in
 the tick that sees its cause: the scan read at the start of a tick gates the
-command sent at its end.
+command sent at its end. The supervisor times itself on its clock: a tick more than
+two periods late holds (``tick_timing``), and the corridor's reach counts the
+measured interval since the previous tick, not the nominal period.
 
 Input: :meth:`Supervisor.submit` takes a :class:`~hal.types.MotionCommand` (the
 normal path: converted here with :class:`~hal.kinematics.Drive` and
@@ -48,6 +50,7 @@ from rover_fw.runtime.failsafes import (
     OdometryHealth,
     ScanView,
     ScanViewer,
+    TickTiming,
 )
 from rover_fw.runtime.failsafes.base import all_finite
 from rover_fw.runtime.trips import EventKind, ResetOutcome, SupervisorEvent, Trip, TripBook
@@ -123,7 +126,7 @@ class Supervisor:
         self._band = config.geometry.robot_radius_m + sup.corridor_margin_m
 
         self._estop = EStop()
-        checks: list[Failsafe] = [self._estop]
+        checks: list[Failsafe] = [self._estop, TickTiming()]
         if lidar is not None:
             geometry = CorridorGeometry(
                 radius=config.geometry.robot_radius_m + sup.corridor_margin_m,
@@ -153,6 +156,7 @@ class Supervisor:
         self._command_error: str | None = None
         self._last_obs: Observation | None = None
         self._last_output = WheelCommand.stop(clock.now())
+        self._last_tick: float | None = None
         self._mission_failed: str | None = None
         self._events: deque[SupervisorEvent] = deque(maxlen=history)
         self._stop = threading.Event()
@@ -214,7 +218,7 @@ class Supervisor:
         events: list[SupervisorEvent] = []
         with self._lock:
             try:
-                obs = self._with_command(reads)
+                obs = replace(self._with_command(reads), interval=self._interval(now))
                 self._last_obs = obs
                 events = self._evaluate(obs)
                 out = self._output(now)
@@ -226,6 +230,12 @@ class Supervisor:
         self._dispatch(events, out)
         self._dispatch_scan(reads)
         return out
+
+    def _interval(self, now: float) -> float | None:
+        """Time since the previous tick on the supervisor's clock; ``None`` for the first."""
+        last = self._last_tick
+        self._last_tick = now if last is None else max(last, now)  # an e-stop tick may race
+        return None if last is None else max(now - last, 0.0)
 
     def _dispatch_scan(self, reads: Observation) -> None:
         """Hand each new scan once to ``on_scan`` (the recorder), after the command went out."""
@@ -449,6 +459,8 @@ class Supervisor:
         if self._thread is not None:
             raise RuntimeError("supervisor already started")
         self._stop.clear()
+        with self._lock:
+            self._last_tick = None  # time before the loop runs is not lateness
         self._thread = threading.Thread(target=self._run, name="supervisor", daemon=True)
         self._thread.start()
 

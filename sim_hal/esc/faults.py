@@ -39,6 +39,12 @@ class FaultPlan:
             self.bus_off_frames += bus_off
         return self
 
+    def clear(self) -> FaultPlan:
+        """Disarm every fault not yet injected (the fault is over; counts stay)."""
+        with self._lock:
+            self.fail_sends = self.fail_recvs = self.fail_opens = self.bus_off_frames = 0
+        return self
+
     def take(self, what: str) -> bool:
         """Consume one armed fault of kind ``what`` (send, recv, open, bus_off)."""
         attr = {

@@ -5,8 +5,8 @@ serves drives one :class:`~sim_hal.esc.motor.Motor` whose setpoint the commands
 set; without a command for ``command_timeout_s`` an ESC zeroes its setpoint (the
 wheels stop), as real ESCs do. Statuses go out at ``status_rate_hz``. The world
 reads the actual rpm with :meth:`SimEscNode.motor_rpm` (thread-safe) to move the
-robot. Fault hooks: :meth:`drop_frames`, :meth:`set_telemetry`,
-:meth:`report_errors`.
+robot. Fault hooks: :meth:`drop_frames`, :meth:`set_telemetry` (all ESCs or one),
+:meth:`report_errors`, :meth:`restart` (one ESC browns out and boots again).
 """
 
 from __future__ import annotations
@@ -63,6 +63,12 @@ class SimEscParams:
         return cls(esc_ids=tuple(config.esc.wheel_ids), motor=motor, **overrides)
 
 
+def seeded_motors(params: SimEscParams) -> list[Motor]:
+    """One motor per ESC id, each with its own random stream spawned from ``params.seed``."""
+    seeds = np.random.SeedSequence(params.seed).spawn(len(params.esc_ids))
+    return [Motor(params.motor, np.random.default_rng(seed)) for seed in seeds]
+
+
 class SimEscNode(ABC):
     """Base of the simulated DroneCAN and VESC nodes: runs one I/O + physics thread."""
 
@@ -80,11 +86,7 @@ class SimEscNode(ABC):
         self.health = DeviceHealth()
         self.loss = FrameLoss(seed=self.params.seed + 1)
         self.link = CanLink(lossy_opener(opener, self.loss), self.health, name=name)
-        seeds = np.random.SeedSequence(self.params.seed).spawn(len(self.params.esc_ids))
-        self._motors = {
-            esc_id: Motor(self.params.motor, np.random.default_rng(seed))
-            for esc_id, seed in zip(self.params.esc_ids, seeds, strict=True)
-        }
+        self._motors = dict(zip(self.params.esc_ids, seeded_motors(self.params), strict=True))
         self._lock = threading.Lock()
         self._last_command: dict[int, float | None] = dict.fromkeys(self.params.esc_ids)
         self._command_times: dict[int, collections.deque[float]] = {
@@ -95,6 +97,8 @@ class SimEscNode(ABC):
         self._error_counts: dict[int, int] = dict.fromkeys(self.params.esc_ids, 0)
         self._telemetry = threading.Event()
         self._telemetry.set()
+        self._silent: set[int] = set()  # ESC ids that publish no status (set_telemetry)
+        self._booting: dict[int, float] = {}  # ESC id -> clock time its restart ends
         self.commands_received = 0
         #: called as ``on_command(esc_id, target_rpm, time.monotonic())`` for every setpoint
         #: received, so tests can check what reached the bus (e.g. nothing while halted)
@@ -138,21 +142,41 @@ class SimEscNode(ABC):
         """Lose ``fraction`` of all frames this node sends and receives (seeded)."""
         self.loss.set(fraction)
 
-    def set_telemetry(self, enabled: bool) -> None:
-        """Stop (or resume) publishing statuses; commands are still obeyed."""
-        if enabled:
+    def set_telemetry(self, enabled: bool, esc_id: int | None = None) -> None:
+        """Stop (or resume) publishing statuses of every ESC, or of ``esc_id`` alone;
+        commands are still obeyed."""
+        if esc_id is not None:
+            self._check_id(esc_id)
+            with self._lock:
+                (self._silent.discard if enabled else self._silent.add)(esc_id)
+        elif enabled:
             self._telemetry.set()
         else:
             self._telemetry.clear()
 
+    def restart(self, esc_id: int, downtime_s: float) -> None:
+        """ESC ``esc_id`` browns out: for ``downtime_s`` (clock time) it neither publishes
+        nor obeys, its motor coasts to a stop, and it boots with its error count at zero."""
+        self._check_id(esc_id)
+        if not downtime_s > 0:
+            raise ValueError(f"restart downtime {downtime_s} must be > 0")
+        with self._lock:
+            self._booting[esc_id] = self.clock.now() + downtime_s
+            self._motors[esc_id].target_rpm = 0.0
+            self._error_counts[esc_id] = 0
+        self.health.count("restart")
+
     def report_errors(self, esc_id: int, count: int) -> None:
         """Make ESC ``esc_id`` report ``count`` more errors (see each protocol for how)."""
-        if esc_id not in self._error_counts:
-            raise KeyError(f"{self.name} serves ESC ids {self.params.esc_ids}, not {esc_id}")
+        self._check_id(esc_id)
         if count < 0:
             raise ValueError(f"error count increment {count} is negative")
         with self._lock:
             self._error_counts[esc_id] += count
+
+    def _check_id(self, esc_id: int) -> None:
+        if esc_id not in self._motors:
+            raise KeyError(f"{self.name} serves ESC ids {self.params.esc_ids}, not {esc_id}")
 
     # --- lifetime ----------------------------------------------------------------------
 
@@ -182,6 +206,8 @@ class SimEscNode(ABC):
             return
         limit = self.params.motor.max_motor_rpm
         with self._lock:
+            if esc_id in self._booting:
+                return  # a restarting ESC hears nothing
             self._motors[esc_id].target_rpm = max(-limit, min(limit, target_rpm))
             self._last_command[esc_id] = self.clock.now()
             self._command_times[esc_id].append(time.monotonic())
@@ -216,7 +242,11 @@ class SimEscNode(ABC):
                 if now >= next_status:
                     if self._telemetry.is_set():
                         with self._lock:
-                            states = {i: m.state() for i, m in self._motors.items()}
+                            states = {
+                                i: m.state()
+                                for i, m in self._motors.items()
+                                if i not in self._silent and i not in self._booting
+                            }
                             errors = dict(self._error_counts)
                             self._published.update(states)
                         self._publish(states, errors)
@@ -231,6 +261,8 @@ class SimEscNode(ABC):
 
     def _step(self, dt: float, now: float) -> None:
         with self._lock:
+            for esc_id in [i for i, until in self._booting.items() if now >= until]:
+                del self._booting[esc_id]
             for esc_id, motor in self._motors.items():
                 last = self._last_command[esc_id]
                 if last is not None and now - last > self.params.command_timeout_s:

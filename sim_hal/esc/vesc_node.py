@@ -75,6 +75,7 @@ class SimVescNode(SimEscNode):
         for esc_id, state in states.items():
             erpm = state.rpm * self.pole_pairs
             self._tacho[esc_id] += erpm / 60.0 * dt * TACHO_STEPS_PER_EREV
+            self._sent_errors[esc_id] = min(self._sent_errors[esc_id], errors[esc_id])  # restart
             if errors[esc_id] > self._sent_errors[esc_id]:
                 self._sent_errors[esc_id] += 1
                 good = vp.encode_status_1(esc_id, erpm, state.current_motor, state.duty)

@@ -4,7 +4,9 @@ It behaves like ArduPilot/PX4 towards a companion computer: HEARTBEAT at 1 Hz,
 no telemetry streams until asked, MAV_CMD_SET_MESSAGE_INTERVAL honoured and
 answered with COMMAND_ACK, and ATTITUDE plus RAW_IMU / SCALED_IMU / HIGHRES_IMU
 published from a heading source with seeded noise and gyro drift. Fault hooks:
-``silence()`` (link loss), ``drop_commands()`` (no acks), ``inject()`` (raw bytes).
+``silence()`` (link loss), ``drop_commands()`` (no acks), ``inject()`` (raw bytes),
+``freeze_heading()`` (a stuck estimator: the same sample, freshly stamped) and
+``offset_heading()`` (the heading jumps).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from drivers.clock import SystemClock
 from drivers.fc.mavlink2 import dialect, mavutil
 from drivers.fc.mavlink_decoder import STANDARD_GRAVITY
 from hal.interfaces import Clock
+from hal.types import wrap_angle
 from sim_hal.fc.noise import FcNoise, NoiseModel
 from sim_hal.fc.pty_port import PtyMavlinkPort
 from sim_hal.fc.sources import HeadingSample, HeadingSource, Vector3
@@ -69,6 +72,9 @@ class SimFlightController:
         self._due: dict[str, float] = {}
         self._silent = threading.Event()
         self._drop_commands = threading.Event()
+        self._frozen: HeadingSample | None = None
+        self._freeze_next = False
+        self._yaw_offset = 0.0
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._start = self.clock.now()
@@ -103,6 +109,29 @@ class SimFlightController:
             self._drop_commands.set()
         else:
             self._drop_commands.clear()
+
+    def freeze_heading(self, frozen: bool = True) -> None:
+        """Publish the next heading sample for ever (or again the live one), freshly stamped."""
+        with self._lock:
+            self._freeze_next = frozen
+            if not frozen:
+                self._frozen = None
+
+    def offset_heading(self, radians: float) -> None:
+        """Add ``radians`` to every yaw published from now on (0 ends the jump)."""
+        with self._lock:
+            self._yaw_offset = radians
+
+    def _heading(self) -> HeadingSample:
+        """The source's sample as the faults leave it; called with the lock held."""
+        if self._frozen is None:
+            sample = self.source()
+            if self._freeze_next:
+                self._frozen = sample
+        else:
+            sample = self._frozen
+        yaw, yaw_rate, accel, gyro = sample
+        return yaw + self._yaw_offset, yaw_rate, accel, gyro
 
     def inject(self, raw: bytes) -> None:
         """Write raw bytes (garbage, corrupted packets) onto the wire."""
@@ -183,7 +212,7 @@ class SimFlightController:
             due = [name for name, t in self._due.items() if now >= t]
             if not due:
                 return
-            truth = self.source()
+            truth = self._heading()
             for name in due:
                 self._send(name, now, truth)
                 self._due[name] = max(self._due[name] + self.intervals_us[name] * 1e-6, now)
@@ -194,8 +223,9 @@ class SimFlightController:
         boot_ms = int((now - self._start) * 1000) & 0xFFFFFFFF
         if name == "ATTITUDE":
             g = _flu_to_frd(self.noise.gyro(gyro))
+            heading = -wrap_angle(self.noise.yaw(yaw))  # an autopilot's yaw is in [-pi, pi]
             mav.attitude_send(
-                boot_ms, 0.0, 0.0, -self.noise.yaw(yaw), g[0], g[1], -self.noise.yaw_rate(yaw_rate)
+                boot_ms, 0.0, 0.0, heading, g[0], g[1], -self.noise.yaw_rate(yaw_rate)
             )
             return
         a = _flu_to_frd(self.noise.accel(accel))

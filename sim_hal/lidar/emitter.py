@@ -5,7 +5,8 @@ from ``range_source(angles)``: angles in rad CCW from the sensor's forward axis,
 ranges in m (nan, inf or <= 0 for no return); the world plugs in its ray caster.
 An LD06 streams from power-on; an RPLIDAR A1 waits for SCAN and stops on STOP.
 Fault hooks: :meth:`garble` corrupts packets and mixes garbage bytes into the
-stream, :meth:`hold` stalls it, :meth:`inject` writes raw bytes. Transmission is
+stream, :meth:`hold` stalls it, :meth:`mask_rays` loses chosen rays (no return),
+:meth:`inject` writes raw bytes. Transmission is
 paced at the scan rate and bytes nobody reads are dropped, like a UART.
 """
 
@@ -30,6 +31,17 @@ RangeSource = Callable[[np.ndarray], np.ndarray]
 Model = Literal["LD06", "RPLIDAR_A1"]
 MAX_RANGE_MM = 12000  # both devices report nothing beyond 12 m
 _TICK_S = 0.01
+
+
+def revolution_mm(source: RangeSource, angles_cw_deg: np.ndarray) -> np.ndarray:
+    """What the scanner measures at its clockwise device angles: mm, 0 for no return."""
+    ccw = np.deg2rad(-angles_cw_deg)
+    ccw = np.arctan2(np.sin(ccw), np.cos(ccw))
+    ranges = np.asarray(source(ccw), dtype=float)
+    if ranges.shape != ccw.shape:
+        raise ValueError(f"range_source returned shape {ranges.shape}, expected {ccw.shape}")
+    mm = np.where(np.isfinite(ranges) & (ranges > 0), ranges * 1000.0, 0.0)
+    return np.where(mm > MAX_RANGE_MM, 0.0, mm)
 
 
 class PtyLidar:
@@ -73,6 +85,7 @@ class PtyLidar:
         self._corrupt_every = 0
         self._garbage_every = 0
         self._garbage_len = 0
+        self._lost_rays: np.ndarray | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._held = threading.Event()
@@ -92,6 +105,17 @@ class PtyLidar:
             self._corrupt_every = corrupt_every
             self._garbage_every = garbage_every
             self._garbage_len = garbage_len
+
+    def mask_rays(self, lost: np.ndarray | None) -> None:
+        """Report no return on the rays where ``lost`` (one bool per sample, in
+        :meth:`angles_cw_deg` order) is true, as a dirty or blocked window would; None
+        restores them."""
+        if lost is not None:
+            lost = np.asarray(lost, dtype=bool)
+            if lost.shape != (self.samples,):
+                raise ValueError(f"ray mask of shape {lost.shape}, expected ({self.samples},)")
+        with self._lock:
+            self._lost_rays = lost
 
     def hold(self, held: bool = True) -> None:
         """Stop (or resume) transmitting, as if the sensor stalled; commands still count."""
@@ -136,17 +160,12 @@ class PtyLidar:
             next_rev += period
             self.revolutions += 1
 
-    def _ranges_mm(self) -> np.ndarray:
-        ccw = np.deg2rad(-self.angles_cw_deg())
-        ccw = np.arctan2(np.sin(ccw), np.cos(ccw))
-        ranges = np.asarray(self.source(ccw), dtype=float)
-        if ranges.shape != ccw.shape:
-            raise ValueError(f"range_source returned shape {ranges.shape}, expected {ccw.shape}")
-        mm = np.where(np.isfinite(ranges) & (ranges > 0), ranges * 1000.0, 0.0)
-        return np.where(mm > MAX_RANGE_MM, 0.0, mm)
-
     def _revolution(self) -> list[bytes]:
-        mm = self._ranges_mm()
+        mm = revolution_mm(self.source, self.angles_cw_deg())
+        with self._lock:
+            lost = self._lost_rays
+        if lost is not None:
+            mm = np.where(lost, 0.0, mm)
         angles = self.angles_cw_deg()
         if self.model == "LD06":
             return self._ld06_packets(angles, mm)

@@ -6,7 +6,12 @@ advances the :class:`~sim_hal.clock.SimClock` by the same amount, then calls
 every hook with the new time (the sim camera renders there when a frame is
 due, so simulated time stands still while a frame renders). With
 ``real_time_factor`` r > 0 the loop paces itself to r simulated seconds per
-wall second; with 0 it runs as fast as the host allows.
+wall second; with 0 it runs as fast as the host allows. A loop that fell behind
+its pace (a slow render, a busy host) drops the backlog instead of stepping through
+it in a burst: simulated time then runs slower than asked (counted in
+:attr:`SimLoop.behind_steps`), but the firmware's threads see it move a step at a
+time, as the rover's clock does; in a burst they would wake late in simulated time
+(the supervisor holds when its tick is late).
 
 A source that raises is counted in :attr:`source_errors` and read as standing
 still, so a broken device never stops time.
@@ -102,15 +107,18 @@ class SimLoop:
                 break
             t = self.step()
             if pace and self.rtf > 0:
-                self._pace(start_wall, t - start_sim)
+                start_wall = self._pace(start_wall, t - start_sim)
 
-    def _pace(self, start_wall: float, sim_elapsed: float) -> None:
+    def _pace(self, start_wall: float, sim_elapsed: float) -> float:
+        """Wait until the next step is due; the pace's origin, moved on past a backlog."""
         due = start_wall + sim_elapsed / self.rtf
         lag = due - time.monotonic()
         if lag > 0:
             self._stop.wait(lag)
-        elif lag < -self.dt:
+        elif lag < -self.dt / self.rtf:
             self.behind_steps += 1
+            return start_wall - lag  # the next step is due one step from now, not at once
+        return start_wall
 
     def start(self, duration_s: float | None = None) -> SimLoop:
         """Run on a thread, paced, until :meth:`stop` (or ``duration_s`` simulated seconds)."""
@@ -127,7 +135,7 @@ class SimLoop:
                     if duration_s is not None and t - start_sim >= duration_s - 1e-9:
                         break
                     if self.rtf > 0:
-                        self._pace(start_wall, t - start_sim)
+                        start_wall = self._pace(start_wall, t - start_sim)
             finally:
                 self.clock.detach()
 

@@ -9,6 +9,12 @@ not map_server's), or are computed from the free space:
 
 "Reachable" means connected to the robot through cells whose clearance admits
 the robot's radius plus a margin.
+
+A map without a places file (any ROS map a user brings) still has ``start`` and
+``target`` (:func:`with_default_places`): the ends of its longest way, found by a
+double sweep over the reachable cells: ``start`` is the point farthest by path from
+``clearest``, ``target`` the point farthest by path from ``start``. A places file that
+names only one of them gets the other the same way.
 """
 
 from __future__ import annotations
@@ -21,9 +27,14 @@ import numpy as np
 from scipy import ndimage
 
 from hal.yamlio import YamlError, load_yaml_file
+from sim_hal.world.geodesic import path_distances
 from sim_hal.world.occupancy import MapError, OccupancyMap
 
 COMPUTED = ("clearest", "farthest", "random")
+#: named places every map has: its places file's, else computed (with_default_places)
+DEFAULTS = ("start", "target")
+#: block size (m) of the path search behind the default places
+PATH_BLOCK_M = 0.15
 
 
 @dataclass(frozen=True)
@@ -111,3 +122,36 @@ class FreeSpace:
         xs, ys = self._centres(self.reachable(x, y, min_clearance))
         k = int(rng.integers(len(xs)))
         return float(xs[k]), float(ys[k])
+
+    def farthest_by_path(self, x: float, y: float, min_clearance: float) -> tuple[float, float]:
+        """The reachable point farthest from (x, y) by path over the reachable cells.
+
+        The search runs on blocks of about :data:`PATH_BLOCK_M` (a block is open when any
+        of its cells is reachable: two reachable cells in one block are never on both
+        sides of a wall, being ``min_clearance`` from it), fast enough on a 1.7 M cell map.
+        """
+        reach = self.reachable(x, y, min_clearance)  # raises where (x, y) has no room
+        k = max(1, int(PATH_BLOCK_M / self.grid.resolution))
+        h, w = -(-reach.shape[0] // k) * k, -(-reach.shape[1] // k) * k
+        fine = np.pad(reach, ((0, h - reach.shape[0]), (0, w - reach.shape[1])))
+        blocks = fine.reshape(h // k, k, w // k, k).any(axis=(1, 3))
+        cx, cy = self.grid.cell_of(x, y)  # type: ignore[misc]  # on the map: reachable() says so
+        dist = path_distances(blocks, self.grid.resolution * k, (cx // k, cy // k))
+        by, bx = np.unravel_index(int(np.argmax(np.where(blocks, dist, -1.0))), dist.shape)
+        iy, ix = np.argwhere(fine[by * k : (by + 1) * k, bx * k : (bx + 1) * k])[0]
+        fx, fy = self.grid.cell_center(bx * k + ix, by * k + iy)
+        return float(fx), float(fy)
+
+
+def with_default_places(
+    free: FreeSpace, places: dict[str, Place], min_clearance: float
+) -> dict[str, Place]:
+    """``places`` with ``start`` and ``target`` added where they are missing (module doc)."""
+    out = dict(places)
+    if "start" not in out:
+        x, y = free.farthest_by_path(*free.clearest(), min_clearance)
+        out["start"] = Place("start", x, y)
+    if "target" not in out:
+        x, y = free.farthest_by_path(out["start"].x, out["start"].y, min_clearance)
+        out["target"] = Place("target", x, y)
+    return out

@@ -25,7 +25,7 @@ from hal.types import Attitude, ImuSample, Pose
 from sim_hal.settings import SimSettings
 from sim_hal.world.engine import Backend, CameraImage, Engine
 from sim_hal.world.occupancy import OccupancyMap, downsample_factor, load_map
-from sim_hal.world.places import COMPUTED, FreeSpace, Place, load_places
+from sim_hal.world.places import COMPUTED, FreeSpace, Place, load_places, with_default_places
 from sim_hal.world.robot import RAY_MASK, Contact, Motion, RobotBody
 from sim_hal.world.scene import PROP_SIZES, Body, Scene
 
@@ -44,6 +44,7 @@ class World:
         *,
         places: dict[str, Place] | None = None,
         backend: Backend | None = None,
+        default_places: bool = False,
     ) -> None:
         self.config = config or SimSettings()
         sim = self.config.sim
@@ -60,6 +61,9 @@ class World:
         )
         self.free_space = FreeSpace(self.grid, blocked)
         self.places: dict[str, Place] = dict(places or {})
+        if default_places:  # a map's start and target even where it names none
+            clearance = self.config.geometry.robot_radius_m + PLACEMENT_MARGIN_M
+            self.places = with_default_places(self.free_space, self.places, clearance)
         self.rng = np.random.default_rng(sim.seed)
         self._lock = threading.RLock()
         self.engine = Engine(backend or sim.render_backend)
@@ -95,8 +99,10 @@ class World:
     def from_map(
         cls, path: str | Path, config: SimSettings | None = None, *, backend: Backend | None = None
     ) -> World:
-        """A world from a map_server YAML, with the places of ``<stem>.places.yaml`` beside it."""
-        return cls(load_map(path), config, places=load_places(path), backend=backend)
+        """A world from a map_server YAML, with the places of ``<stem>.places.yaml`` beside it
+        and ``start`` and ``target`` computed where that file (or the file) lacks them."""
+        places = load_places(path)
+        return cls(load_map(path), config, places=places, backend=backend, default_places=True)
 
     @classmethod
     def open_floor(

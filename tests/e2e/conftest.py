@@ -15,3 +15,16 @@ BUNDLED_MAP = (
 def bundled_map() -> Path:
     pytest.importorskip("pybullet")
     return BUNDLED_MAP
+
+
+@pytest.fixture(scope="session")
+def egl() -> None:
+    """Missions need the EGL renderer; TinyRenderer takes seconds per frame on this map."""
+    pytest.importorskip("pybullet")
+    from sim_hal.world.engine import Engine, RenderBackendError
+
+    try:
+        engine = Engine("egl")
+    except RenderBackendError as exc:
+        pytest.skip(f"PyBullet EGL rendering unavailable: {exc}")
+    engine.close()

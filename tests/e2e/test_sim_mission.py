@@ -33,19 +33,6 @@ MAX_FINAL_DISTANCE_M = 1.5  # bear centre to rover centre; the success rule stop
 WALL_TIMEOUT_S = 150
 
 
-@pytest.fixture(scope="module")
-def egl() -> None:
-    """Missions need the EGL renderer; TinyRenderer takes seconds per frame on this map."""
-    pytest.importorskip("pybullet")
-    from sim_hal.world.engine import Engine, RenderBackendError
-
-    try:
-        engine = Engine("egl")
-    except RenderBackendError as exc:
-        pytest.skip(f"PyBullet EGL rendering unavailable: {exc}")
-    engine.close()
-
-
 LIVE_TOPICS = {"/lidar", "/odometry", "/camera", "/tf"}
 
 

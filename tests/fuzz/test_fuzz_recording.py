@@ -6,11 +6,10 @@ small chunks so damage lands in many places. A damaged file must read
 back as far as it can with every problem named and counted, ``read_recording`` may
 raise only ``RecordingError``, and a replay of it must finish.
 
-Two reader defects stand (recording_reader.py belongs to the recording work; both
-are reported with a proposed fix in docs/reliability.md): a chunk whose zstd data is
-damaged raises ``ZstdError`` out of the iteration, and a chunk whose opcode byte is
-damaged is skipped without a word. The tests that meet them are marked; the two
-exact cases are strict, so the marks must go with the fix.
+Two reader defects were found here and fixed (docs/reliability.md, R1 and R2): a
+chunk whose zstd data is damaged raised ``ZstdError`` out of the iteration, and a
+chunk whose opcode byte is damaged was skipped without a word. Each exact case has
+its own test below.
 """
 
 from __future__ import annotations
@@ -20,7 +19,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import zstandard
 from hypothesis import given
 from hypothesis import strategies as st
 from mcap.records import Chunk
@@ -36,7 +34,6 @@ from rover_fw.runtime.replay import recorded_config, replay
 
 pytestmark = pytest.mark.fuzz
 
-OPCODE_SILENT = "recording_reader: a chunk with a damaged opcode is skipped without an error"
 PROFILES = ("foxglove", "ros2")
 
 
@@ -108,7 +105,6 @@ def test_any_file_reads_back_with_its_damage_named_and_replays(
     assert result.errors == [str(e) for e in recording.errors]
 
 
-@pytest.mark.xfail(reason=OPCODE_SILENT, strict=False)
 @FUZZ
 @given(st.data())
 def test_nothing_is_lost_without_an_error(
@@ -118,10 +114,7 @@ def test_nothing_is_lost_without_an_error(
     raw, count = seeds[profile]
     path = folder / "lost.mcap"
     path.write_bytes(data.draw(mutated(st.just(raw))))
-    try:
-        recording, records = _read(path)
-    except zstandard.ZstdError:  # the other defect, met by the test above
-        return
+    recording, records = _read(path)
     if len(records) < count:
         assert recording.errors, f"{count - len(records)} records lost, no error"
 
@@ -157,16 +150,25 @@ def test_a_chunk_with_damaged_compressed_data_is_skipped_and_named(
     assert recording.health.snapshot().get("corrupt_chunk") == 1
 
 
-@pytest.mark.xfail(reason=OPCODE_SILENT, strict=True)
 def test_a_chunk_whose_opcode_is_damaged_is_not_lost_silently(
     seeds: dict[str, tuple[bytes, int]], folder: Path
 ) -> None:
     raw, count = seeds["foxglove"]
-    offset, _ = list(_chunks(raw, folder / "seed.mcap"))[1]
+    chunks = [offset for offset, _ in _chunks(raw, folder / "seed.mcap")]
     damaged = bytearray(raw)
-    damaged[offset] = 0x7F  # an opcode MCAP readers must skip
+    damaged[chunks[1]] = 0x7F  # an opcode MCAP readers must skip
     path = folder / "opcode.mcap"
     path.write_bytes(damaged)
     recording, records = _read(path)
     assert len(records) < count
-    assert recording.errors
+    # named where it is, and again by the data CRC at the end of the closed file
+    assert recording.health.snapshot() == {"unknown_record": 1, "data_crc": 1}
+    assert recording.errors[0].offset == chunks[1]
+    before = folder / "before.mcap"
+    before.write_bytes(raw[: chunks[1]])
+    assert len(records) > len(_read(before)[1]) > 0  # all before it, and what follows it
+
+    crashed = folder / "opcode-crashed.mcap"  # no DataEnd: the opcode alone names it
+    crashed.write_bytes(damaged[: chunks[3]])
+    recording, _ = _read(crashed)
+    assert recording.health.snapshot() == {"unknown_record": 1, "truncated": 1}

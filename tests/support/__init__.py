@@ -12,6 +12,8 @@
   own: it needs python-can and DroneCAN).
 - :mod:`.systemd`: ``verify_units``, ``systemd-analyze verify`` on generated units
   (imported on its own).
+- :mod:`.crash`: ``rover-fw sim`` missions killed with SIGKILL, and the judge of their
+  recordings and of the firmware started after them (imported on its own).
 
 Tests import it as ``support`` (``tests/`` is on the path under pytest); the hand-run
 scripts in ``tests/measure`` as ``tests.support``, hence the relative imports inside.

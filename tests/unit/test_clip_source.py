@@ -53,9 +53,13 @@ def test_frame_to_perception_in_three_stages(tiny_clip_onnx: Path, tmp_path: Pat
         assert grid.dtype == np.float32 and np.all(np.abs(grid) <= 1)
     assert np.all(perception.familiarity == 0.0)  # nothing seen yet
     np.testing.assert_allclose(perception.std.ravel(), tiles.std)
-    again = front(frame)  # all stages at once, same frame: now familiar
+    soon = front(Frame(frame.image, stamp=13.0, seq=4))  # merged, but not settled yet
+    assert np.all(soon.familiarity == 0.0)
+    later = Frame(frame.image, stamp=12.5 + 2 * front.familiarity.settings.settle_s, seq=5)
+    again = front(later)  # all stages at once, the same view seen before: now familiar
     np.testing.assert_allclose(again.navigability, perception.navigability, atol=1e-6)
-    np.testing.assert_allclose(again.familiarity, 1.0, atol=1e-5)
+    decay = 2 ** (-(later.stamp - 13.0) / front.familiarity.settings.half_life_s)  # last seen
+    np.testing.assert_allclose(again.familiarity, decay, atol=1e-5)
     front.reset_mission()
     assert np.all(front(frame).familiarity == 0.0)
 

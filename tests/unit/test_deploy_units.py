@@ -63,6 +63,8 @@ def test_the_default_rover_gets_the_service_the_can_unit_and_rules(tmp_path: Pat
         f"Wants={CAN_SERVICE}",
         f'Environment="ROVER_TARGET={TARGET}"',
         "KillSignal=SIGINT",
+        "Nice=-10",
+        "CPUWeight=1000",
         "ProtectSystem=strict",
     ):
         assert line in service.splitlines(), line

@@ -23,6 +23,7 @@ from rover_fw.runtime.failsafes import (
     Observation,
     OdometryHealth,
     ScanViewer,
+    TickTiming,
     corridor_hits,
 )
 
@@ -91,6 +92,23 @@ def test_reach_grows_with_speed_by_the_braking_distance() -> None:
     assert check.check(_obs(scan, BodyMotion(vx=1.0))) is None  # reach 0.62 m: 0.01 m short
     assert check.check(_obs(scan, BodyMotion(vx=1.2))) is not None  # reach 0.73 m
     assert GEOMETRY.reach(1.0, 0.0) == pytest.approx(0.35 + 0.25)
+
+
+def test_reach_takes_the_measured_tick_interval_never_less_than_the_period() -> None:
+    scan = _points((0.9, 0.0))  # 0.63 m clear of the footprint; at 1 m/s the reach is 0.62 m
+    check = LidarProximity(GEOMETRY)
+    assert check.check(_obs(scan, BodyMotion(vx=1.0))) is None  # first tick: the period
+    late = check.check(_obs(scan, BodyMotion(vx=1.0), interval=0.05))
+    assert late is not None and late.details["reach_m"] == pytest.approx(0.35 + 0.05 + 0.25)
+    assert check.check(_obs(scan, BodyMotion(vx=1.0), interval=0.001)) is None  # catch-up tick
+
+
+def test_a_tick_more_than_two_periods_late_holds() -> None:
+    timing = TickTiming()
+    assert timing.check(Observation(now=5.0, period=0.02)) is None  # the first tick
+    assert timing.check(Observation(now=5.0, period=0.02, interval=0.058)) is None  # 38 ms
+    late = timing.check(Observation(now=5.0, period=0.02, interval=0.062))
+    assert late is not None and late.reason == "supervisor tick 42 ms late (limit 40 ms)"
 
 
 def test_measured_speed_counts_for_braking_even_when_the_command_is_slow() -> None:

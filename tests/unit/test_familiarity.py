@@ -46,7 +46,7 @@ def test_first_sight_is_unfamiliar_and_a_revisit_is_familiar() -> None:
     first = mem.score(frame(tiles, 0.0))
     assert first.shape == (2, 3) and np.all(first == 0.0)
     assert mem.size == 6
-    again = mem.score(frame(tiles, 1.0))
+    again = mem.score(frame(tiles, 5.0))  # after familiarity.settle_s (3 s)
     np.testing.assert_allclose(again, 1.0, atol=1e-6)
     assert mem.size == 6  # merged, not re-inserted
     np.testing.assert_array_equal(mem.counts, 2)
@@ -58,7 +58,7 @@ def test_score_ramps_from_floor_to_threshold() -> None:
     base = places(1)[0]
     mem.score(frame(base[None], 0.0, rows=1, cols=1))
     for cos, expected in ((0.95, 1.0), (0.9, 1.0), (0.8, 0.5), (0.7, 0.0), (0.5, 0.0)):
-        got = mem.query(frame(near(base, cos)[None], 1.0, rows=1, cols=1))
+        got = mem.query(frame(near(base, cos)[None], 5.0, rows=1, cols=1))
         assert got[0, 0] == pytest.approx(expected, abs=1e-4), cos
 
 
@@ -67,7 +67,21 @@ def test_tiles_of_one_frame_never_match_each_other() -> None:
     same = np.repeat(places(1), 6, axis=0)  # six identical tiles (a uniform corridor)
     assert np.all(mem.score(frame(same, 0.0)) == 0.0)
     assert mem.size == 6  # each a place of its own: none was matched within the frame
-    assert np.all(mem.score(frame(same, 1.0)) == 1.0)  # the next frame does match them
+    assert np.all(mem.score(frame(same, 5.0)) == 1.0)  # a later frame does match them
+
+
+def test_a_place_scores_only_once_it_has_settled() -> None:
+    """The frame just before shows nearly the same view: that is not "explored before"."""
+    mem = FamiliarityMiddleware(D, FamiliaritySettings(half_life_s=None, settle_s=3.0))
+    tiles = places(6)
+    mem.score(frame(tiles, 0.0))
+    for t in (0.1, 1.0, 2.9):  # merged into the places of t = 0, but they do not count yet
+        assert np.all(mem.score(frame(tiles, t)) == 0.0)
+    assert mem.size == 6 and np.all(mem.counts == 4)
+    np.testing.assert_allclose(mem.score(frame(tiles, 3.0)), 1.0, atol=1e-6)
+    fresh = FamiliarityMiddleware(D, FamiliaritySettings(half_life_s=None, settle_s=0.0))
+    fresh.score(frame(tiles, 0.0))
+    np.testing.assert_allclose(fresh.score(frame(tiles, 0.1)), 1.0, atol=1e-6)
 
 
 def test_count_merge_is_the_running_mean() -> None:

@@ -5,15 +5,21 @@ from __future__ import annotations
 import socket
 from collections.abc import Iterator
 
+import can
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from support import wait_until
+from support import FakeCamera, FakeFc, FakeLidar, ManualClock, ScriptedPerception, wait_until
 from support.gcs import FakeFirmware, Peer
 
+from drivers.esc.can_link import CanLink, bus_opener
+from drivers.esc.vesc_bus import VescEscBus
+from hal.interfaces import DeviceHealth
 from hal.perception import Perception
 from hal.types import Attitude, EscTelemetry, Pose
-from rover_fw.config.schema import Gcs
+from rover_fw.config.schema import Gcs, RoverConfig
+from rover_fw.runtime.devices import DeviceSet
+from rover_fw.runtime.firmware import Firmware
 from rover_fw.runtime.gcs.link import GcsLink
 from rover_fw.runtime.gcs.modes import CUSTOM_MODE, GcsMode
 from rover_fw.runtime.gcs.signing import key_from_passphrase
@@ -200,6 +206,40 @@ def test_garbage_is_counted_and_the_link_keeps_working(rig, firmware) -> None:
     assert peer.wait("COMMAND_ACK").result == mavlink.MAV_RESULT_ACCEPTED
     assert firmware.snapshot.state == "manual"
     peer.wait("SYS_STATUS", lambda m: m.errors_comm >= 4)
+
+
+def test_a_frame_a_driver_rejects_reaches_the_ground_station() -> None:
+    """The real VESC driver counts a malformed CAN frame; a ground station sees rej_esc move."""
+    config = RoverConfig.model_validate(
+        {"gcs": {"endpoint": "udpin:127.0.0.1:0", "telemetry_rate_hz": 20.0}}
+    )
+    clock = ManualClock(100.0)
+    channel = "gcs-rejects"
+    esc = VescEscBus(
+        CanLink(bus_opener("virtual", channel), DeviceHealth()), config.esc, config.geometry
+    )
+    wire = can.Bus(interface="virtual", channel=channel)
+    devices = DeviceSet(clock, esc, FakeFc(clock), FakeCamera(), FakeLidar(clock))
+    fw = Firmware(config, devices, ScriptedPerception(), target="nothing")
+    assert fw.gcs is not None
+    fw.gcs.start()
+    peer = Peer(f"udpout:127.0.0.1:{fw.gcs.local_address()[1]}")
+    peer.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+    def rejects(name: str, value: int) -> mavlink.MAVLink_message:
+        return peer.wait("NAMED_VALUE_INT", lambda m: m.name == name and m.value == value)
+
+    try:
+        for name in ("rej_esc", "rej_fc", "rej_lidar", "rej_camera"):
+            rejects(name, 0)
+        wire.send(can.Message(arbitration_id=0x123, is_extended_id=False, data=b"\x01"))
+        rejects("rej_esc", 1)
+        assert esc.health.snapshot().get("not_extended") == 1  # the driver's own counter
+    finally:
+        peer.close()
+        fw.gcs.close()
+        wire.shutdown()
+        devices.close()
 
 
 def test_supervisor_trip_and_provider_faults(rig, firmware) -> None:

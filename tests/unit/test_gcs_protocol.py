@@ -25,7 +25,7 @@ from rover_fw.runtime.gcs.manual import (
     motion_from_axes,
 )
 from rover_fw.runtime.gcs.signing import SigningKeyError, key_from_passphrase, load_key
-from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
+from rover_fw.runtime.gcs.snapshot import REJECT_NAMES, TelemetrySnapshot
 
 STATES = (
     "idle",
@@ -158,6 +158,19 @@ def test_statustext_chunks_reassemble(length: int) -> None:
 def test_snapshot_rejects_unknown_health_names() -> None:
     with pytest.raises(ValueError, match=r"\['gps'\] unknown; accepted: fc, esc"):
         TelemetrySnapshot(health={"gps": True})
+    with pytest.raises(ValueError, match=r"rejects names \['gps'\] unknown; accepted: esc, fc"):
+        TelemetrySnapshot(rejects={"gps": 1})
+
+
+def test_each_driver_reject_count_is_a_named_value_int() -> None:
+    snap = TelemetrySnapshot(
+        rejects={name: i for i, name in enumerate(REJECT_NAMES)} | {"fc": 2**40}
+    )
+    values = {m.name: m.value for m in map(_roundtrip, messages.reject_values(snap, 7))}
+    assert values == {"rej_esc": 0, "rej_fc": 2**31 - 1, "rej_lidar": 2, "rej_camera": 3}
+    assert list(messages.reject_values(TelemetrySnapshot(), 7)) == []  # no drivers, no values
+    with pytest.raises(ValueError, match="NAMED_VALUE_INT name 'much_too_long' is longer than 10"):
+        messages.named_int(0, "much_too_long", 1)
 
 
 def test_manual_axes_map_to_body_velocity() -> None:

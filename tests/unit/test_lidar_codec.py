@@ -89,6 +89,7 @@ def test_ld06_framer_survives_split_reads_garbage_and_bad_crc() -> None:
     assert snap["packets"] == 3
     assert snap["corrupt_packets"] == 1
     assert snap["garbage_bytes"] == 3 + PACKET_SIZE + 5
+    assert health.rejected() == snap["corrupt_packets"] + snap["garbage_bytes"]  # rej_lidar
     assert "CRC" in str(health.last_error)
 
 

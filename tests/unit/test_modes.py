@@ -331,13 +331,17 @@ def test_target_lock_steers_toward_the_target_and_approaches() -> None:
     assert mode.step(Tick(now=2.0, fresh=False)).is_zero()  # stale: stop
 
 
-def test_target_lock_succeeds_on_the_near_row() -> None:
+def test_target_lock_succeeds_on_the_near_row_ahead() -> None:
     fire = Fired()
     mode = target_lock_mode(fire)
     mode.enter(Tick(now=0.0), Change("spot", NAVIGATE, TARGET_LOCK))
     frames = TargetLock().success_frames
-    for i in range(1, frames + 1):
+    for i in range(1, frames + 1):  # off to the left, with a wall 0.5 m ahead: not yet
         p = left_target(0.1 * i, near=0.6)
+        mode.step(Tick(now=0.1 * i, perception=p, forward_range=0.5, fresh=True))
+    assert fire.triggers == []
+    for i in range(frames + 1, 2 * frames + 1):
+        p = frame(0.1 * i, target=np.array([[-0.5, 0.6, -0.5], [-0.5, 0.6, -0.5]]))
         cmd = mode.step(Tick(now=0.1 * i, perception=p, forward_range=0.5, fresh=True))
     assert fire.triggers == ["succeed"] and cmd.is_zero()
 

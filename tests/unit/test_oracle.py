@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rover_fw.config import RoverConfig, load_config_text
-from rover_fw.middleware.familiarity import FamiliarityMiddleware
+from rover_fw.middleware.familiarity import FamiliarityMiddleware, FamiliaritySettings
 from sim_hal.camera import SimCamera
 from sim_hal.clock import SimClock
 from sim_hal.oracle import TARGET_UNSEEN, Oracle
@@ -138,7 +138,10 @@ def test_familiarity_middleware_recognises_a_revisited_view(
     exact: tuple[World, SimCamera, Oracle],
 ) -> None:
     world, camera, oracle = exact
-    memory = FamiliarityMiddleware(world.config.sim.oracle.descriptor_dim)
+    # settle_s 0: every capture here is stamped at the same instant (the clock stands still)
+    memory = FamiliarityMiddleware(
+        world.config.sim.oracle.descriptor_dim, FamiliaritySettings(settle_s=0.0)
+    )
     world.set_robot_pose(-3.0, 1.0, 0.5)
     first = oracle.perceive(camera.capture(), familiarity=memory)
     assert np.all(first.familiarity == 0.0)

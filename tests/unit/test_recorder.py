@@ -338,9 +338,11 @@ def test_a_corrupt_chunk_is_skipped_and_reading_goes_on(tmp_path: Path) -> None:
     back = list(recording)
     assert 0 < len(back) < len(items)
     assert back[0] == items[0] and back[-1] == items[-1]  # before and after the bad chunk
-    assert [e.offset for e in recording.errors] == [offsets[1]]
+    assert recording.errors[0].offset == offsets[1]
     assert "chunk skipped" in str(recording.errors[0])
-    assert recording.health.snapshot()["corrupt_chunk"] == 1
+    # the closed file's data CRC names the damage too, at its DataEnd
+    assert recording.health.snapshot() == {"corrupt_chunk": 1, "data_crc": 1}
+    assert recording.errors[1].offset > offsets[-1]
 
 
 def test_not_an_mcap_file_and_an_empty_file_are_named(tmp_path: Path) -> None:

@@ -48,6 +48,9 @@ GOOD = [
     ),
     ("clock", "system", {}),
     ("clock", "sim", {}),
+    ("esc", "sim", {}),
+    ("fc", "sim", {}),
+    ("lidar", "sim", {}),
 ]
 
 BAD = [

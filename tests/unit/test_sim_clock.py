@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -147,6 +148,15 @@ def test_threaded_loop_drives_sleepers_and_stops(world: World) -> None:
     assert not loop.running() and not clock.driven
     stopped_at = clock.now()
     assert 0.5 <= stopped_at <= 30.0 + 1e-6
+
+
+def test_a_loop_behind_its_pace_drops_the_backlog_instead_of_bursting(world: World) -> None:
+    loop = SimLoop(world, SimClock(), time_step_s=0.01, real_time_factor=1.0)
+    stalled = time.monotonic() - 10.0  # a render held the loop for 10 s
+    origin = loop._pace(stalled, 0.01)
+    assert loop.behind_steps == 1
+    assert origin > stalled + 9.0  # the next steps are paced from now, not stepped at once
+    assert loop._pace(origin, 0.01) == origin  # on pace again: the origin stays
 
 
 def test_paced_loop_counts_late_steps_without_timing_asserts(world: World) -> None:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from support import FakeEsc, FakeFc, FakeLidar, ManualClock
+from support import FakeEsc, FakeFc, FakeLidar, ManualClock, wait_until
 
 from drivers.clock import SystemClock
 from hal.types import (
@@ -321,6 +321,33 @@ def test_status_gives_the_range_straight_ahead_for_the_success_rule() -> None:
     status = rig.sup.status()
     assert status.forward_range_m == pytest.approx(0.9)
     assert status.nearest_obstacle_m == pytest.approx(math.hypot(0.4, 0.6))
+
+
+def test_a_late_tick_holds_until_ticks_are_on_time_again() -> None:
+    rig = Rig()
+    _moving(rig)
+    rig.clock.t += 1.9 * PERIOD  # 38 ms late: within the bound
+    assert not rig.step(FORWARD).is_zero()
+    rig.clock.t += 2.5 * PERIOD  # 50 ms late, on the supervisor's clock
+    assert rig.step(FORWARD).is_zero()
+    assert rig.sup.reasons == ("tick_timing: supervisor tick 50 ms late (limit 40 ms)",)
+    out = rig.run(RESUME - 2 * PERIOD, FORWARD)  # on time again, but not yet for long enough
+    assert out.is_zero() and rig.sup.halted
+    _moving(rig)  # resumed by itself
+    kinds = [(e.check, e.kind) for e in rig.sup.events() if e.check == "tick_timing"]
+    assert kinds == [("tick_timing", EventKind.TRIP), ("tick_timing", EventKind.RESUME)]
+
+
+def test_time_before_the_loop_starts_is_not_lateness() -> None:
+    rig = Rig()
+    rig.sup.tick()
+    rig.clock.t += 10.0  # the firmware took its time between building and starting
+    rig.sup.start()
+    try:
+        wait_until(lambda: len(rig.esc.sent) > 3, what="the loop's first ticks")
+    finally:
+        rig.sup.stop()
+    assert "tick_timing" not in {e.check for e in rig.sup.events()}
 
 
 def test_start_up_holds_until_every_input_is_present() -> None:

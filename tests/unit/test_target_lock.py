@@ -80,11 +80,41 @@ def test_far_row_sighting_is_not_success_and_a_gap_restarts_the_count() -> None:
 
 def test_optional_range_condition() -> None:
     lock = behaviour(success_frames=1, success_range_m=0.8)
-    assert not lock.update(0.1, seen([-0.4, 0.5, -0.4]), forward_range=1.5).success
-    step = lock.update(0.2, seen([-0.4, 0.5, -0.4]), forward_range=0.7)
+    assert not lock.update(0.1, seen([-0.4, 0.8, -0.4]), forward_range=1.5).success
+    step = lock.update(0.2, seen([-0.4, 0.8, -0.4]), forward_range=0.7)
     assert step.success and "0.70 m" in step.reason
     no_lidar = behaviour(success_frames=1, success_range_m=0.8)
-    assert no_lidar.update(0.1, seen([-0.4, 0.5, -0.4]), forward_range=None).success
+    assert no_lidar.update(0.1, seen([-0.4, 0.8, -0.4]), forward_range=None).success
+
+
+def test_the_approach_steers_past_what_blocks_the_target_column() -> None:
+    """Bear seen straight ahead past a shelf corner that blocks the centre column."""
+    blocked = perception(
+        0.0, nav=[[1.0, -0.8, 0.3], [1.0, -0.2, 0.3]], target=[[-0.5, 0.5, -0.5]] * 2
+    )
+    step = behaviour().update(0.1, blocked, None)
+    assert step.command.yaw_rate > 0.5  # turns left, to the free column beside it
+    straight = behaviour(avoid_weight=0.0).update(0.1, blocked, None)
+    assert straight.command.yaw_rate == pytest.approx(0.0)  # the old rule: into the corner
+    clear = perception(0.0, nav=[[1.0, 1.0, 1.0]] * 2, target=[[-0.5, 0.5, -0.5]] * 2)
+    assert behaviour().update(0.1, clear, None).command.yaw_rate == pytest.approx(0.0)
+
+
+def test_a_target_beside_what_stands_ahead_is_not_a_success() -> None:
+    """Seen past a shelf corner that is within range: the bear is not what is in front."""
+    lock = behaviour(success_frames=1, success_range_m=1.0)
+    for side in ([0.9, -0.4, -0.4], [-0.4, -0.4, 0.9]):
+        step = lock.update(0.1, seen(side), forward_range=0.9)
+        assert not step.success and step.command.yaw_rate != 0.0  # keeps turning to it
+    step = lock.update(0.2, seen([-0.4, 0.9, -0.4]), forward_range=0.9)
+    assert step.success and "ahead 0.90" in step.reason
+
+
+def test_with_an_even_column_count_both_middle_columns_are_ahead() -> None:
+    lock = behaviour()
+    assert lock.ahead(2).tolist() == [True, True]
+    assert lock.ahead(4).tolist() == [False, True, True, False]
+    assert lock.ahead(3).tolist() == [False, True, False]
 
 
 def test_lost_after_the_timeout_searching_toward_the_last_bearing() -> None:

@@ -43,5 +43,7 @@ def test_device_health_counts_errors() -> None:
     health.error("crc", "bad crc in packet 3")
     health.error("crc", "bad crc in packet 9")
     health.count("frames")
-    assert health.snapshot() == {"crc": 2, "frames": 1}
+    health.reject("junk_bytes", 5)
+    assert health.snapshot() == {"crc": 2, "frames": 1, "junk_bytes": 5}
     assert health.last_error == "bad crc in packet 9"
+    assert health.rejected() == 2 + 5  # errors and rejects, not traffic (telemetry: rej_*)

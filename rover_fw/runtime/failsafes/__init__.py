@@ -19,6 +19,7 @@ from rover_fw.runtime.failsafes.lidar import (
     ScanViewer,
     corridor_hits,
 )
+from rover_fw.runtime.failsafes.timing import TickTiming
 from rover_fw.runtime.failsafes.watchdog import CommandWatchdog
 
 __all__ = [
@@ -39,5 +40,6 @@ __all__ = [
     "ResumeRule",
     "ScanView",
     "ScanViewer",
+    "TickTiming",
     "corridor_hits",
 ]

@@ -85,7 +85,9 @@ class Observation:
     """Everything the checks may look at in one tick; read once, before any check runs.
 
     ``errors`` maps a source ("lidar", "fc", "esc", "odometry", "command") to the
-    message of a read that raised or returned malformed data this tick.
+    message of a read that raised or returned malformed data this tick. ``period`` is
+    the nominal control period, ``interval`` the measured time since the previous tick
+    (``None`` for the first).
     """
 
     now: float
@@ -100,6 +102,14 @@ class Observation:
     telemetry: tuple[EscTelemetry | None, ...] | None = None
     pose: Pose | None = None
     errors: Mapping[str, str] = field(default_factory=dict)
+    interval: float | None = None
+
+    @property
+    def tick_s(self) -> float:
+        """How long a command sent now runs before a tick can stop it: the measured interval
+        (a late loop is likely late again), never less than the period (a catch-up tick is
+        followed by a normal one)."""
+        return max(self.period, self.interval or 0.0)
 
 
 class Failsafe(ABC):

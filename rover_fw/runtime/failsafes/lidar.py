@@ -11,16 +11,21 @@ Two checks so their reasons and resume rules stay apart:
 Corridor: the rover is a disc of radius ``R = robot_radius + margin``. A translation
 along unit vector ``u`` sweeps the band ``|lateral| <= R`` ahead of the centre; a
 return in it halts when its distance along ``u`` is at most ``R + reach``, where
-``reach = halt_distance + v*(period + scan_age) + v^2 / (2*brake_decel)``: the clearance
-asked for, plus the travel before this halt acts (one control period and the scan's
-age) and the braking distance. Returns behind the centre do not block moving away,
-so the rover can always back out. Rotation in place sweeps only the disc itself, so
-it halts only for a return inside the *physical* disc (``robot_radius`` less a small
-range tolerance, ``spin_radius``): the corridor margin guards motion toward an
-obstacle, and a turn moves toward none, so a rover beside a wall can still turn away
-from it. The corridor is a straight band even when
-the command also turns: it is re-evaluated every control period, which bounds the
-error to one period of curvature.
+``reach = halt_distance + v*(tick + scan_age) + v^2 / (2*brake_decel)``: the clearance
+asked for, plus the travel before this halt acts (one tick, as measured:
+``Observation.tick_s``, and the age of the scan's ranges: since its stamp, plus the
+revolution it took, since a scan is stamped when it ends) and the braking distance.
+Returns behind the centre do not block moving away, so the rover can always back out.
+Rotation in place sweeps only the disc itself, so it halts only for a return inside the
+*physical* disc (``robot_radius`` less a small range tolerance, ``spin_radius``): the
+corridor margin guards motion toward an obstacle, and a turn moves toward none, so a
+rover beside a wall can still turn away from it.
+
+A command that translates and turns also sweeps the arc it drives: the band of
+half-width ``R`` about the circle the centre follows while the body velocity and yaw rate
+hold, up to ``R + reach`` along it. The straight band alone is blind to what lies inside
+a turn (a door jamb, a wall's end): such a return entered it only when the body was a
+few centimetres from it, too late to stop (docs/safety.md, "Contacts").
 """
 
 from __future__ import annotations
@@ -72,6 +77,9 @@ class CorridorHit:
     lateral: float  # its lateral offset
 
 
+#: a revolution counts at most this long (RPLIDAR A1: 0.18 s); longer gaps are outages,
+#: LidarHealth's finding
+MAX_REVOLUTION_S = 0.25
 #: returns this far behind the centre still count as level with it (1 mm)
 ALONG_TOLERANCE_M = 1e-3
 
@@ -93,6 +101,12 @@ def corridor_hits(
         # a return level with the centre (along ~ 0, e.g. a wall beside the rover) counts
         # as ahead: rounding in the direction vector must not decide a halt either way
         inside |= (along >= -ALONG_TOLERANCE_M) & (along <= r + reach) & (np.abs(lateral) <= r)
+        if abs(motion.yaw_rate) > MOVING_YAW_RAD_S:  # turning too: the arc it drives as well
+            on_arc, arc_along, offset = _arc_band(points, motion, r, reach)
+            only_arc = on_arc & ~inside  # reported by their distance along the arc
+            along = np.where(only_arc, arc_along, along)
+            lateral = np.where(only_arc, offset, lateral)
+            inside |= on_arc
     if abs(motion.yaw_rate) > MOVING_YAW_RAD_S:
         dist = np.hypot(points[:, 0], points[:, 1])
         inside |= dist <= geometry.turn_radius
@@ -103,6 +117,29 @@ def corridor_hits(
     idx = np.flatnonzero(inside)
     k = idx[np.argmin(along[idx])]
     return CorridorHit(int(idx.size), float(along[k]), float(lateral[k]))
+
+
+def _arc_band(
+    points: np.ndarray, motion: BodyMotion, r: float, reach: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Returns within ``r`` of the circle the centre drives while the body velocity and yaw
+    rate hold, up to ``r + reach`` along it; with their arc length and offset from it.
+
+    The straight band alone misses what lies inside a turn: a door jamb the rover turns
+    round entered it only a few centimetres before the body reached it.
+    """
+    w = motion.yaw_rate
+    cx, cy = -motion.vy / w, motion.vx / w  # the turn's centre, body frame
+    rho = math.hypot(cx, cy)
+    rx, ry = points[:, 0] - cx, points[:, 1] - cy
+    offset = np.hypot(rx, ry) - rho
+    # angle from the rover to the return about the centre, in the sense of the turn; a
+    # return level with the rover (1 mm behind) counts as ahead, as on the straight band
+    tolerance = ALONG_TOLERANCE_M / rho
+    turned = np.sign(w) * (np.arctan2(ry, rx) - math.atan2(-cy, -cx))
+    turned = np.mod(turned + tolerance, 2.0 * math.pi) - tolerance
+    length = rho * turned
+    return (np.abs(offset) <= r) & (length <= r + reach), length, offset
 
 
 class ScanViewer:
@@ -207,17 +244,32 @@ class LidarProximity(Failsafe):
 
     def __init__(self, geometry: CorridorGeometry) -> None:
         self.geometry = geometry
+        self._stamps: tuple[float | None, float] | None = None  # (previous, newest) scan stamp
+
+    def revolution_s(self, stamp: float) -> float:
+        """How long the newest revolution took: the time between the newest two scans.
+
+        A scan is stamped when its revolution ends, so its ranges were measured up to this
+        long before the stamp (the simulated LD06 takes all of them at the start).
+        """
+        if self._stamps is None or stamp != self._stamps[1]:
+            self._stamps = (None if self._stamps is None else self._stamps[1], stamp)
+        previous, newest = self._stamps
+        return 0.0 if previous is None else min(max(newest - previous, 0.0), MAX_REVOLUTION_S)
 
     def check(self, obs: Observation) -> Finding | None:
         view = obs.scan
-        if view is None or obs.command is None:
-            return None  # blindness is LidarHealth's finding; no command, no motion
+        if view is None:
+            return None  # blindness is LidarHealth's finding
+        revolution = self.revolution_s(float(view.scan.stamp))
+        if obs.command is None:
+            return None  # no command, no motion
         motion = obs.motion
         pose = obs.pose
         fresh = pose is not None and all_finite(pose.vx, pose.vy)
         measured = math.hypot(pose.vx, pose.vy) if fresh else 0.0  # type: ignore[union-attr]
         speed = max(motion.speed, measured)  # braking starts from the faster of the two
-        latency = obs.period + max(obs.now - float(view.scan.stamp), 0.0)
+        latency = obs.tick_s + max(obs.now - float(view.scan.stamp), 0.0) + revolution
         reach = self.geometry.reach(speed, latency)
         hit = corridor_hits(view.points, motion, self.geometry, reach)
         if hit is None:
@@ -236,6 +288,7 @@ class LidarProximity(Failsafe):
                 "along_m": hit.nearest_ahead,
                 "lateral_m": hit.lateral,
                 "reach_m": reach,
+                "latency_s": latency,
                 "speed_m_s": speed,
                 "vx": motion.vx,
                 "vy": motion.vy,

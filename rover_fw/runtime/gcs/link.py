@@ -199,6 +199,7 @@ class GcsLink(Device):
             messages.vfr_hud(snap),
             messages.local_position_ned(snap, ms),
             *messages.wheel_values(snap, ms),
+            *messages.reject_values(snap, ms),
         ]
         perception = snap.perception
         if perception is not None and (perception.seq, perception.stamp) != self._scores_key:

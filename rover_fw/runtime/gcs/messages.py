@@ -38,6 +38,10 @@ RPM_NAMES: tuple[str, ...] = tuple(
     "rpm_" + "".join(word[0] for word in name.split("_")) for name in WHEEL_NAMES
 )
 OBSTACLE_NAME = "obstacle_m"
+#: NAMED_VALUE_INT name of each driver's reject count (snapshot.REJECT_NAMES)
+REJECT_PREFIX = "rej_"
+INT32_MAX = 2**31 - 1
+NAME_MAX = 10  # characters in a NAMED_VALUE_* name
 STATUSTEXT_CHUNK = 50  # characters per STATUSTEXT (MAVLink 2 chains longer ones by id)
 UINT16_MAX = 65535
 
@@ -129,10 +133,23 @@ def local_position_ned(snapshot: TelemetrySnapshot, time_boot_ms: int) -> Messag
     )
 
 
+def _value_name(kind: str, name: str) -> bytes:
+    if len(name) > NAME_MAX:
+        raise ValueError(f"{kind} name {name!r} is longer than {NAME_MAX} characters")
+    return name.encode("ascii")
+
+
 def named_float(time_boot_ms: int, name: str, value: float) -> Message:
-    if len(name) > 10:
-        raise ValueError(f"NAMED_VALUE_FLOAT name {name!r} is longer than 10 characters")
-    return mavlink.MAVLink_named_value_float_message(time_boot_ms, name.encode("ascii"), value)
+    return mavlink.MAVLink_named_value_float_message(
+        time_boot_ms, _value_name("NAMED_VALUE_FLOAT", name), value
+    )
+
+
+def named_int(time_boot_ms: int, name: str, value: int) -> Message:
+    """NAMED_VALUE_INT, the value clamped to int32 (counters only grow)."""
+    return mavlink.MAVLink_named_value_int_message(
+        time_boot_ms, _value_name("NAMED_VALUE_INT", name), min(max(value, 0), INT32_MAX)
+    )
 
 
 def wheel_values(snapshot: TelemetrySnapshot, time_boot_ms: int) -> Iterator[Message]:
@@ -142,6 +159,12 @@ def wheel_values(snapshot: TelemetrySnapshot, time_boot_ms: int) -> Iterator[Mes
             yield named_float(time_boot_ms, name, telem.rpm)
     if snapshot.nearest_obstacle_m is not None:
         yield named_float(time_boot_ms, OBSTACLE_NAME, snapshot.nearest_obstacle_m)
+
+
+def reject_values(snapshot: TelemetrySnapshot, time_boot_ms: int) -> Iterator[Message]:
+    """``rej_esc``, ``rej_fc``, ``rej_lidar``, ``rej_camera``: each driver's reject count."""
+    for name, count in snapshot.rejects.items():
+        yield named_int(time_boot_ms, REJECT_PREFIX + name, count)
 
 
 def tile_scores(perception: Perception, time_boot_ms: int) -> Iterator[Message]:

@@ -16,6 +16,8 @@ from statemachine.table import IDLE
 
 #: device names the snapshot may report health for (SYS_STATUS sensor bits in messages.py)
 HEALTH_NAMES = ("fc", "esc", "lidar", "camera", "recorder", "supervisor")
+#: drivers the snapshot may report reject counts for (NAMED_VALUE_INT ``rej_NAME``)
+REJECT_NAMES = ("esc", "fc", "lidar", "camera")
 
 
 @dataclass(frozen=True)
@@ -25,6 +27,9 @@ class TelemetrySnapshot:
     ``health`` maps each device present (names in :data:`HEALTH_NAMES`) to
     whether it is healthy; a missing name means the device is absent.
     ``halt_reason`` is the supervisor's trip reason while it holds the wheels.
+    ``rejects`` maps each driver present (names in :data:`REJECT_NAMES`) to its
+    :meth:`~hal.interfaces.DeviceHealth.rejected` count, so bad input seen on the rover
+    is seen on the ground too.
     """
 
     state: str = IDLE
@@ -37,11 +42,13 @@ class TelemetrySnapshot:
     perception: Perception | None = None
     health: Mapping[str, bool] = field(default_factory=dict)
     halt_reason: str | None = None
+    rejects: Mapping[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        unknown = sorted(set(self.health) - set(HEALTH_NAMES))
-        if unknown:
-            raise ValueError(
-                f"TelemetrySnapshot.health names {unknown} unknown; "
-                f"accepted: {', '.join(HEALTH_NAMES)}"
-            )
+        for what, names in (("health", HEALTH_NAMES), ("rejects", REJECT_NAMES)):
+            unknown = sorted(set(getattr(self, what)) - set(names))
+            if unknown:
+                raise ValueError(
+                    f"TelemetrySnapshot.{what} names {unknown} unknown; "
+                    f"accepted: {', '.join(names)}"
+                )
