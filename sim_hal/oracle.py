@@ -17,9 +17,8 @@ its resize rule, :class:`hal.tiles.Slicer`):
   id); the tile's key counts are feature-hashed (seeded buckets and signs) into a
   ``descriptor_dim`` unit vector, a sketch of the histogram whose cosine with
   another tile's is about that of the two histograms (plus noise of about
-  1/sqrt(dim)): views of the same place are alike, other places are not, and a
-  close-up of a wall seen before only from afar is a new place. A tile that hit
-  nothing is the zero vector (never memorised).
+  1/sqrt(dim)): views of the same place are alike, other places are not. A tile
+  that hit nothing is the zero vector (never memorised).
 
 Ground truth (:mod:`sim_hal.seen_cells`, docs/sim.md): a tile looks at a seen place
 when a tile of a frame at least ``truth_gap_s`` earlier saw nearly the same
@@ -101,10 +100,9 @@ class FamiliarityTruth:
     mean_unseen: float
 
     def describe(self) -> str:
-        if self.tiles == 0:
-            return "no tiles scored"
+        """The counts and mean scores behind the AUC, for the mission report."""
         return (
-            f"{self.auc:.3f} over {self.tiles} tiles ({self.seen} on seen places); "
+            f"{self.tiles} tiles, {self.seen} on seen places; "
             f"mean score {self.mean_seen:.2f} seen, {self.mean_unseen:.2f} unseen"
         )
 
@@ -306,8 +304,8 @@ class Oracle:
         truth = self.truth(view)
         nav, tgt = self._errors(truth)
         grid = (self.rows, self.cols)
-        points = self.points(view)
         if familiarity is not None:
+            points = self.points(view)
             emb = Embedded(
                 self.descriptors(view, points),
                 truth.std.astype(np.float32),

@@ -14,13 +14,15 @@ against that.
 
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.stats import rankdata
 
 from sim_hal.world.occupancy import OccupancyMap
 
-BLOCK_ROWS = 512  # views are stacked into sparse blocks of this many rows
+BLOCK_ROWS = 512  # views are stacked into sparse blocks of at least this many rows
 
 
 class CellGrid:
@@ -52,7 +54,7 @@ class SeenViews:
         self.cells = cells
         self.gap_frames = gap_frames
         self.min_cosine = min_cosine
-        self._blocks: list[sp.csr_matrix] = []
+        self._blocks: list[sp.csc_matrix] = []  # by cell columns: a query reads only its cells
         self._pending: list[sp.csr_matrix] = []
         self._seqs: list[int] = []  # camera frame of every stored row, in order
 
@@ -69,15 +71,22 @@ class SeenViews:
 
     def best_cosine(self, views: sp.csr_matrix, seq: int) -> np.ndarray:
         """Per tile, its best cosine with a view at least ``gap_frames`` frames before ``seq``."""
-        old = int(np.searchsorted(np.asarray(self._seqs), seq - self.gap_frames, side="right"))
+        old = bisect.bisect_right(self._seqs, seq - self.gap_frames)  # rows old enough
         best = np.zeros(views.shape[0])
+        cells = np.unique(views.indices)  # only the columns of the cells these tiles saw
+        if old == 0 or cells.size == 0:
+            return best
+        mine = views[:, cells].toarray().T
+        blocks = [*self._blocks]
+        if self._pending:
+            blocks.append(sp.csc_matrix(sp.vstack(self._pending)))
         start = 0
-        for block in [*self._blocks, *self._pending]:
+        for block in blocks:
+            cos = block[:, cells] @ mine  # rows x tiles
+            best = np.maximum(best, cos[: old - start].max(axis=0, initial=0.0))
+            start += block.shape[0]
             if start >= old:
                 break
-            part = block[: old - start] if old - start < block.shape[0] else block
-            best = np.maximum(best, (part @ views.T).max(axis=0).toarray().ravel())
-            start += block.shape[0]
         return best
 
     def seen(self, views: sp.csr_matrix, seq: int) -> np.ndarray:
@@ -89,7 +98,7 @@ class SeenViews:
         self._pending.append(views)
         self._seqs.extend([seq] * views.shape[0])
         if sum(b.shape[0] for b in self._pending) >= BLOCK_ROWS:
-            self._blocks.append(sp.csr_matrix(sp.vstack(self._pending)))
+            self._blocks.append(sp.csc_matrix(sp.vstack(self._pending)))
             self._pending = []
 
 

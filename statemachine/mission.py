@@ -343,10 +343,21 @@ class Mission:
         return self._tick(float(kwargs["now"])), change
 
     def _switch(self, ev: EventData) -> None:
-        """The mode left ends and the mode entered begins afresh."""
+        """The mode left ends and the mode entered begins afresh.
+
+        A trap while approaching the target (straight from target lock, or from a halt
+        that interrupted it) holds off the next lock for ``target_lock.retry_after_trap_s``,
+        so the recovery look-around turns its full circle and navigate can take the rover
+        elsewhere, instead of locking on again at once and driving into the same corner.
+        """
         tick, change = self._change(ev)
+        approaching = change.source == TARGET_LOCK or (
+            change.source == HALTED and self._halted.interrupted == TARGET_LOCK
+        )
         self._modes[change.source].exit(tick, change)
         self._modes[change.dest].enter(tick, change)
+        if change.dest == TRAPPED and approaching:
+            self.sighting.hold_off(tick.now + self.config.target_lock.retry_after_trap_s)
 
     def _hold(self, ev: EventData) -> None:
         tick, change = self._change(ev)
@@ -367,6 +378,7 @@ class Mission:
         self.look_arounds.clear()
         self._halted.forget()
         self._trapped.forget()
+        self.sighting.hold_off(-math.inf)  # no hold from the last mission's traps
 
     def _finish_mission(self, ev: EventData) -> None:
         self.outcome = f"{ev.transition.dest}: {ev.kwargs.get('reason', '')}"

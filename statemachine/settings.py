@@ -82,6 +82,7 @@ class TargetLock(Section):
     target_gain: Positive = 2.0
     avoid_weight: NonNegative = 1.0
     steer_temperature: Positive = 0.2
+    retry_after_trap_s: NonNegative = 10.0
 
     @model_validator(mode="after")
     def _hysteresis(self) -> TargetLock:

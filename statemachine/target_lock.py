@@ -32,12 +32,19 @@ class TargetSighting:
         self.threshold = threshold
         self.frames = frames
         self.streak = 0
+        self.held_until = -math.inf
 
     def reset(self) -> None:
         self.streak = 0
 
+    def hold_off(self, until: float) -> None:
+        """Confirm nothing from frames captured before ``until`` (a retry after a trap)."""
+        self.held_until = until
+        self.streak = 0
+
     def update(self, p: Perception) -> bool:
-        self.streak = self.streak + 1 if float(p.target.max()) >= self.threshold else 0
+        seen = float(p.target.max()) >= self.threshold and p.stamp >= self.held_until
+        self.streak = self.streak + 1 if seen else 0
         return self.streak >= self.frames
 
 

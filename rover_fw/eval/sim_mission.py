@@ -59,6 +59,13 @@ def run_sim_mission(
         devices = DeviceSet.from_config(fw_config, **rig.device_context())
         target_place = rig.world.target
         grid = rig.world.occupancy
+        oracles: list[Oracle] = []  # the mission's oracle, if it runs one, for its truth
+
+        def oracle_source(d: DeviceSet) -> OraclePerception:
+            oracles.append(Oracle(d.camera, fw_config))
+            return OraclePerception(
+                oracles[-1], fw_config.sim.oracle.descriptor_dim, fw_config.familiarity
+            )
 
         def annotate(summary: MissionSummary) -> None:
             if target_place is not None:
@@ -73,6 +80,10 @@ def run_sim_mission(
                 else "wire-level (real drivers, threads)"
             )
             summary.extra["render backend"] = rig.world.backend
+            for oracle in oracles:  # familiarity against the seen views (docs/sim.md)
+                truth = oracle.familiarity_truth()
+                summary.extra["familiarity AUC (truth)"] = round(truth.auc, 3)
+                summary.extra["familiarity scores (truth)"] = truth.describe()
 
         try:
             return run_mission(
@@ -82,11 +93,7 @@ def run_sim_mission(
                 out_dir=out_dir,
                 timeout_s=timeout_s,
                 perception=choice,
-                oracle=lambda d: OraclePerception(
-                    Oracle(d.camera, fw_config),
-                    fw_config.sim.oracle.descriptor_dim,
-                    fw_config.familiarity,
-                ),
+                oracle=oracle_source,
                 truth=rig.truth,
                 contacts=rig.world,
                 layer=MapLayer(

@@ -10,7 +10,8 @@ is one :class:`ContactEpisode` with a duration and a count, not 200 rows.
 Each episode gets a *cause*, read from the motion sent to the wheels against the
 direction of the obstacle in the body frame (docs/safety.md, "Contacts"):
 
-- ``halted``: the supervisor was holding; the rover coasted in (stopping distance);
+- ``halted after ...``: the supervisor was holding, the rover coasted in: the halt came
+  too late for the motion of the last tick that moved, classified as below;
 - ``turning``: rotating in place;
 - ``driving into it``: the translation points at the obstacle (within 45 deg);
 - ``sliding along it``: the translation is along the obstacle (45-100 deg);
@@ -94,12 +95,15 @@ class ContactEpisode:
     view: ControlView | None  # the tick before the first touch
 
 
-def classify(view: ControlView | None, bearing: float) -> str:
-    """The cause of a contact with an obstacle at body ``bearing`` (rad); see the module."""
+def classify(view: ControlView | None, bearing: float, moving: ControlView | None = None) -> str:
+    """The cause of a contact with an obstacle at body ``bearing`` (rad); see the module.
+
+    ``moving`` is the last tick before ``view`` that sent motion (for a halted ``view``).
+    """
     if view is None:
         return "no command"
     if view.halted:
-        return "halted"
+        return "halted" if moving is None else f"halted after {classify(moving, bearing)}"
     vx, vy, wz = view.sent
     if math.hypot(vx, vy) <= _MOVING_M_S:
         return "turning" if abs(wz) > _MOVING_M_S else "no command"
@@ -115,7 +119,9 @@ class ContactLog:
         self.source = source
         self._start = self._seen = source.contact_count  # earlier contacts are not this mission's
         self._previous: ControlView | None = None
-        self._views: list[tuple[int, ControlView | None]] = []  # (first contact index, view)
+        self._moving: ControlView | None = None  # the newest tick that sent motion
+        # (first contact index, the tick before it, the last tick that moved before it)
+        self._views: list[tuple[int, ControlView | None, ControlView | None]] = []
 
     @property
     def count(self) -> int:
@@ -126,9 +132,11 @@ class ContactLog:
         """After each control tick: remember ``view``; new contacts get the previous one."""
         count = self.source.contact_count
         if count > self._seen:
-            self._views.append((self._seen, self._previous))
+            self._views.append((self._seen, self._previous, self._moving))
             self._seen = count
         self._previous = view
+        if not view.halted and any(abs(v) > _MOVING_M_S for v in view.sent):
+            self._moving = view
 
     def episodes(self, started_at: float) -> list[ContactEpisode]:
         """The contacts since the log began, grouped; ``started_at``: mission clock at t = 0."""
@@ -149,13 +157,13 @@ class ContactLog:
             out.append(self._episode(group, started_at))
         return out
 
-    def _view_of(self, index: int) -> ControlView | None:
+    def _views_of(self, index: int) -> tuple[ControlView | None, ControlView | None]:
         k = bisect.bisect_right(self._views, index, key=lambda entry: entry[0])
-        return self._views[k - 1][1] if k else None
+        return self._views[k - 1][1:] if k else (None, None)
 
     def _episode(self, group: list[tuple[int, Touch]], started_at: float) -> ContactEpisode:
         index, first = group[0]
-        view = self._view_of(index)
+        view, moving = self._views_of(index)
         yaw = view.yaw if view is not None else 0.0
         bearing = wrap_angle(math.atan2(-first.normal[1], -first.normal[0]) - yaw)
         return ContactEpisode(
@@ -167,6 +175,6 @@ class ContactLog:
             kind=first.kind,
             name=first.name,
             bearing_deg=math.degrees(bearing),
-            cause=classify(view, bearing),
+            cause=classify(view, bearing, moving),
             view=view,
         )

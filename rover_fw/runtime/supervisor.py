@@ -206,9 +206,7 @@ class Supervisor:
         raise TypeError("expected a MotionCommand or a WheelCommand")
 
     def _body_motion(self, wheel: WheelCommand) -> BodyMotion:
-        rim = np.asarray(wheel.throttle, dtype=float) * self.drive.max_rim_speed
-        vx, vy, wz = self.drive.kinematics.to_body(rim)
-        return BodyMotion(vx, vy, wz)
+        return BodyMotion(*self.drive.body_from_throttle(wheel.throttle))
 
     # -- one control period ------------------------------------------------------
     def tick(self) -> WheelCommand:

@@ -94,6 +94,7 @@ def test_decisions_were_measured(mission: Path) -> None:
 def test_the_report_folder_holds_the_report_and_its_images(mission: Path) -> None:
     report = (mission / "report.md").read_text()
     assert "| outcome | done" in report and "final distance to target (truth)" in report
+    assert "| familiarity AUC (truth) |" in report  # the oracle's familiarity vs seen views
     assert "oracle" in report.splitlines()[2]  # says up front that this is not CLIP
     for name in ("trajectory.png", "timeline.png", "look_around_0.png"):
         assert (mission / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name

@@ -78,6 +78,7 @@ class Sampler:
                     "fds": len(os.listdir("/proc/self/fd")),
                     "queue": queue,
                     "mission": self.index,
+                    "running": mission is not None,
                 }
             )
 
@@ -161,19 +162,28 @@ def soak(args: argparse.Namespace) -> tuple[Sampler, Tally]:
     return sampler, tally
 
 
-def trend(rows: list[dict[str, float]], key: str) -> tuple[float, float, float, float]:
-    """(first, last, max, slope per hour) after the first mission (warm-up aside)."""
-    later = [r for r in rows if r["mission"] > 1] or rows
-    xs = [r["minute"] for r in later]
-    ys = [r[key] for r in later]
-    tenth = max(1, len(ys) // 10)
-    slope = statistics.linear_regression(xs, ys).slope * 60.0 if len(set(xs)) > 1 else 0.0
-    return (
-        statistics.fmean(ys[:tenth]),
-        statistics.fmean(ys[-tenth:]),
-        max(ys),
-        slope,
-    )
+@dataclass(frozen=True)
+class Trend:
+    """One metric over the soak: per-mission peaks and the level between missions."""
+
+    peaks: list[float]  # the highest sample of each mission, in order
+    idle: list[float]  # the lowest sample between two missions, in order
+
+    def growth(self) -> float:
+        """Change per mission of the peaks over the second half of the missions."""
+        half = self.peaks[len(self.peaks) // 2 :]
+        if len(half) < 2:
+            return 0.0
+        return statistics.linear_regression(range(len(half)), half).slope
+
+
+def trend(rows: list[dict[str, float]], key: str) -> Trend:
+    peaks: dict[float, float] = {}
+    idle: dict[float, float] = {}
+    for r in rows:
+        into = peaks if r["running"] else idle
+        into[r["mission"]] = (max if r["running"] else min)(into.get(r["mission"], r[key]), r[key])
+    return Trend([peaks[k] for k in sorted(peaks)], [idle[k] for k in sorted(idle)])
 
 
 def plot(rows: list[dict[str, float]], starts: list[float], path: Path) -> None:
@@ -198,12 +208,15 @@ def summary(args: argparse.Namespace, sampler: Sampler, tally: Tally, minutes: f
         f"--seed {args.seed}`: {sum(tally.runs.values())} missions in {minutes:.1f} min "
         f"(simulated time at {args.rtf:g}x real time), one random fault each.",
         "",
-        "| measured (after the first mission) | first 10% | last 10% | max | trend per hour |",
+        "| measured | peak, missions 1 / 2 / last | max | peak change per mission, second "
+        "half | between missions, first / last |",
         "|---|---:|---:|---:|---:|",
     ]
     for key, label in METRICS:
-        first, last, peak, slope = trend(sampler.rows, key)
-        lines.append(f"| {label} | {first:.1f} | {last:.1f} | {peak:.0f} | {slope:+.1f} |")
+        t = trend(sampler.rows, key)
+        firsts = " / ".join(f"{v:.0f}" for v in [*t.peaks[:2], t.peaks[-1]])
+        between = f"{t.idle[0]:.0f} / {t.idle[-1]:.0f}" if t.idle else "-"
+        lines.append(f"| {label} | {firsts} | {max(t.peaks):.0f} | {t.growth():+.1f} | {between} |")
     lines += [
         "",
         f"Recordings: {tally.recordings_open} of {tally.recordings} opened and read back; "

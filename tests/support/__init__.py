@@ -12,6 +12,9 @@
   own: it needs python-can and DroneCAN).
 - :mod:`.systemd`: ``verify_units``, ``systemd-analyze verify`` on generated units
   (imported on its own).
+- :mod:`.fault_mission` and :mod:`.fault_matrix`: a whole sim mission under one fault,
+  watched from the bus, and the faults with their judge (imported on their own: they
+  need PyBullet).
 - :mod:`.crash`: ``rover-fw sim`` missions killed with SIGKILL, and the judge of their
   recordings and of the firmware started after them (imported on its own).
 

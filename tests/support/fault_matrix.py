@@ -466,9 +466,9 @@ def recording_losses(run: MissionRun, cutoff: float) -> tuple[int, int, list[str
         if isinstance(item, READ_BACK):
             read.setdefault(type(item).__name__, []).append(stamp_of(item))
     handed: dict[str, list[float]] = {}
-    for at, item, queued in run.handed:
-        if queued and at <= cutoff and isinstance(item, READ_BACK):
-            handed.setdefault(type(item).__name__, []).append(stamp_of(item))
+    for h in run.handed:
+        if h.queued and h.at <= cutoff and h.stamp is not None:
+            handed.setdefault(h.kind, []).append(h.stamp)
     total = missing = 0
     for kind, stamps in handed.items():
         have = sorted(read.get(kind, []))
@@ -528,7 +528,7 @@ def judge(run: MissionRun, fault: MatrixFault) -> Verdict:
     else:
         reaction = "no hold" if not window else "holds: " + ", ".join(window)
     if fault.needs_disk:
-        refused = next((at for at, _i, q in run.handed if at >= run.inject_at and not q), None)
+        refused = next((h.at for h in run.handed if h.at >= run.inject_at and not h.queued), None)
         reaction = "recorder stopped" + (
             f" {refused - run.inject_at:.2f} s after" if refused is not None else ": never"
         )
@@ -544,6 +544,9 @@ def judge(run: MissionRun, fault: MatrixFault) -> Verdict:
         outcome = f"did not drive again; {end_state}"
         if run.state != FAILED:
             problems.append(f"never drove again after the fault ({'; '.join(run.notes)})")
+    traps = [r for r in run.transitions if r.trigger == "trap" and r.time >= run.inject_at]
+    if traps:
+        outcome += f"; a trap recovery on the way ({traps[0].reason})"
     if run.contacts:
         problems.append(f"{run.contacts} wall contacts")
     recorded, rec_problems = _recording_problems(run, fault)

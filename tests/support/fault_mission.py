@@ -243,16 +243,27 @@ def zone_intrusion(
     return float(along[inside].min()) if inside.any() else None
 
 
+@dataclass(frozen=True)
+class Handed:
+    """One item handed to the recorder (kept small: no images held for the whole run)."""
+
+    at: float  # sim clock when it was handed over
+    kind: str  # its type's name
+    stamp: float | None  # its own time, for the kinds the reader gives back
+    queued: bool  # False: dropped (and counted) by the recorder
+
+
 class RecordTap:
-    """Every item handed to the recorder: (sim time handed over, item, queued or dropped)."""
+    """Every item handed to the recorder, as a :class:`Handed`."""
 
     def __init__(self, recorder: Recorder, clock: Clock) -> None:
-        self.items: list[tuple[float, object, bool]] = []
+        self.items: list[Handed] = []
         inner = recorder.record
 
         def record(item: object) -> bool:
             queued = inner(item)
-            self.items.append((clock.now(), item, queued))  # list.append is atomic
+            stamp = stamp_of(item) if isinstance(item, READ_BACK) else None
+            self.items.append(Handed(clock.now(), type(item).__name__, stamp, queued))
             return queued
 
         recorder.record = record  # type: ignore[method-assign]
@@ -320,7 +331,7 @@ class MissionRun:
     state: str
     reason: str
     contacts: int
-    handed: list[tuple[float, object, bool]]
+    handed: list[Handed]
     recording: Path | None
     recorder_failed: str | None
     halted_at_end: bool

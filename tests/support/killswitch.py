@@ -5,15 +5,18 @@ in a :class:`~sim_hal.world.World` through the lockstep rig's in-process devices
 model, LiDAR revolutions delivered one period old, FC samples). Each control period
 the scenario's command is submitted and the supervisor ticks; the world steps in
 between. Odometry is the world's true pose, so a scenario isolates the kill-switch.
-Imported on its own: it needs PyBullet.
+Contacts are grouped and classified as the mission report does
+(:mod:`rover_fw.runtime.contacts`). Imported on its own: it needs PyBullet.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 from hal.types import MotionCommand, Pose
 from rover_fw.config.schema import RoverConfig
+from rover_fw.runtime.contacts import ContactEpisode, ContactLog, ControlView
 from rover_fw.runtime.supervisor import Supervisor
 from sim_hal.clock import SimClock
 from sim_hal.direct.esc import DirectEscBus
@@ -24,6 +27,8 @@ from sim_hal.world.world import World
 
 #: a scenario's driver: mission time and the rover's true pose -> the command to submit
 Driver = Callable[[float, Pose], MotionCommand]
+#: the devices' first samples arrive and the start-up holds clear within this
+SETTLE_S = 0.8
 
 
 class KillSwitchRig:
@@ -49,6 +54,7 @@ class KillSwitchRig:
             fc=self.fc,
             odometry=world.robot_pose,
         )
+        self.log = ContactLog(world)
         self._period = 1.0 / self.config.pipeline.control_rate_hz
 
     def run(self, seconds: float, driver: Driver) -> int:
@@ -58,8 +64,44 @@ class KillSwitchRig:
         next_tick = self.clock.now()
         while self.clock.now() < end:
             if self.clock.now() + 1e-9 >= next_tick:
-                self.supervisor.submit(driver(self.clock.now(), self.world.robot_pose()))
-                self.supervisor.tick()
+                command = driver(self.clock.now(), self.world.robot_pose())
+                self.supervisor.submit(command)
+                sent = self.supervisor.tick()
+                status = self.supervisor.status()
+                self.log.tick(
+                    ControlView(
+                        status.time,
+                        (command.vx, command.vy, command.yaw_rate),
+                        self.supervisor.drive.body_from_throttle(sent.throttle),
+                        status.halted,
+                        status.reasons,
+                        status.nearest_obstacle_m,
+                        self.world.robot_pose().yaw,
+                    )
+                )
                 next_tick += self._period
             self.loop.step()
         return self.world.contact_count - before
+
+    def drive(self, command: MotionCommand, seconds: float) -> int:
+        """Settle, then drive as the mission's halted state does: zero while the supervisor
+        halts, ``command`` again once it resumes. Returns the contacts made."""
+        self.run(SETTLE_S, lambda _t, _p: MotionCommand())
+        supervisor = self.supervisor
+        return self.run(seconds, lambda _t, _p: MotionCommand() if supervisor.halted else command)
+
+    @property
+    def halts(self) -> int:
+        """LiDAR kill-switch halts so far."""
+        events = self.supervisor.events()
+        return sum(1 for e in events if e.kind == "trip" and e.check == "lidar_proximity")
+
+    def episodes(self) -> list[ContactEpisode]:
+        return self.log.episodes(started_at=0.0)
+
+
+def on_turn(speed: float, yaw_rate: float, turned_deg: float, inset: float) -> tuple[float, float]:
+    """A point ``inset`` inside the circle a forward turn from the origin (heading +x) drives."""
+    rho = speed / yaw_rate
+    phi = math.radians(turned_deg)
+    return (rho - inset) * math.sin(phi), rho - (rho - inset) * math.cos(phi)

@@ -1,4 +1,4 @@
-"""Contacts, revisits and kill-switch halts in the mission report."""
+"""Contacts, revisits and kill-switch halts in the mission report and the eval tables."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rover_fw.eval.tables import FirmwareStats
+from rover_fw.eval.trial import TrialResult, TrialSpec
 from rover_fw.runtime.contacts import ContactLog, ControlView, classify
 from rover_fw.runtime.report import MissionSummary, revisit_share, view_box, write_report
 
@@ -56,6 +58,7 @@ def test_a_slide_along_a_wall_is_one_episode_with_its_duration_and_count() -> No
     assert slide.view is not None and slide.view.sent == (0.5, 0.3, 0.0)  # the tick before
     assert slide.cause == "sliding along it"
     assert box.kind == "box" and box.bearing_deg == pytest.approx(180.0)
+    assert box.cause == "moving away"  # the tick before it drove off the box
 
 
 @pytest.mark.parametrize(
@@ -74,6 +77,13 @@ def test_contact_causes(
     sent: tuple[float, float, float], halted: bool, bearing_deg: float, cause: str
 ) -> None:
     assert classify(view(0.0, sent, halted), math.radians(bearing_deg)) == cause
+
+
+def test_a_contact_while_halted_names_the_motion_the_halt_came_too_late_for() -> None:
+    turning_into = view(0.0, (1.0, 0.0, 1.5))
+    halted = view(0.1, (0.0, 0.0, 0.0), halted=True)
+    cause = classify(halted, math.radians(20.0), moving=turning_into)
+    assert cause == "halted after driving into it while turning"
 
 
 def test_driving_forward_is_no_revisit_and_coming_back_is() -> None:
@@ -121,3 +131,22 @@ def test_report_lists_contacts_and_shows_start_target_and_path(tmp_path: Path) -
     assert "| 4.00 | 0.00 | 1 | 2.00, 0.00 | wall walls | +0 | driving into it |" in text
     x0, x1, y0, y1 = view_box(np.array([(0.0, 0.0), (2.0, 0.0), (-6.0, 5.0)]), pad=1.0)
     assert (x0, x1, y0, y1) == (-7.0, 3.0, -1.0, 6.0)
+
+
+def test_the_overall_table_sums_a_firmware_methods_contacts_revisits_and_halts() -> None:
+    def trial(seed: int, **extra: object) -> TrialResult:
+        spec = TrialSpec("vl_explore", "a", "b", (0.0, 0.0), (1.0, 0.0), seed)
+        return TrialResult(spec, True, 10.0, extra=extra)
+
+    mission = {"contacts": 3, "contact_episodes": 1, "proximity_halts": 2}
+    results = [
+        trial(0, driven_m=10.0, revisits=0.1, **mission),
+        trial(1, driven_m=30.0, revisits=0.3, **mission),
+        trial(2, driven_m=0.0, revisits=math.nan, **mission),  # never moved
+    ]
+    stats = FirmwareStats.of(results)
+    assert stats is not None
+    assert (stats.contacts, stats.episodes) == (9, 3)
+    assert stats.revisits == pytest.approx(0.2)
+    assert stats.halts_per_10m == pytest.approx(10.0 * 6 / 40.0)
+    assert FirmwareStats.of([trial(0)]) is None  # a baseline's result has none of them

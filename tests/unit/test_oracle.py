@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +17,7 @@ from sim_hal.camera import SimCamera
 from sim_hal.clock import SimClock
 from sim_hal.oracle import TARGET_UNSEEN, Oracle
 from sim_hal.world import OccupancyMap, World
+from sim_hal.world.engine import CameraImage
 from sim_hal.world.occupancy import OCCUPIED
 
 EXACT = """
@@ -115,7 +119,7 @@ def test_error_model_is_seeded() -> None:
     assert not np.array_equal(a, scores(8))
 
 
-def test_descriptors_are_unit_and_encode_place_and_heading(
+def test_descriptors_are_unit_and_alike_only_for_views_of_the_same_place(
     exact: tuple[World, SimCamera, Oracle],
 ) -> None:
     world, camera, oracle = exact
@@ -132,6 +136,48 @@ def test_descriptors_are_unit_and_encode_place_and_heading(
     assert (np.sum(here * desc(), axis=1) > 0.85).all()  # 10 cm on: the same places
     world.set_robot_pose(-3.0, 0.0, np.pi)
     assert (np.abs(here @ desc().T) < 0.35).all()  # turned round: other places
+    world.set_robot_pose(-1.0, 0.0, 0.0)
+    assert (np.abs(here[:3] @ desc()[:3].T) < 0.35).all()  # 2 m on: other floor
+
+
+def test_a_view_of_nothing_has_zero_descriptors_that_are_never_memorised(
+    exact: tuple[World, SimCamera, Oracle],
+) -> None:
+    world, camera, oracle = exact
+    world.set_robot_pose(-3.0, 0.0, 0.0)
+    seen = oracle.view_of(camera.capture())
+    far = world.config.sim.far_clip_m
+    blank = replace(
+        seen,
+        image=CameraImage(
+            seen.image.rgb,
+            np.full_like(seen.image.seg, -1),
+            np.full_like(seen.image.depth, far),
+        ),
+    )
+    assert not oracle.descriptors(blank).any()
+    memory = FamiliarityMiddleware(world.config.sim.oracle.descriptor_dim)
+    p = oracle.perceive(blank, familiarity=memory)
+    assert np.all(p.familiarity == 0.0) and memory.size == 0
+
+
+def test_familiarity_truth_labels_views_seen_a_gap_earlier(
+    exact: tuple[World, SimCamera, Oracle],
+) -> None:
+    """East, then west, then east again 3.2 s on: only the second look east is on seen places."""
+    world, camera, _ = exact
+    oracle = Oracle(camera)
+    memory = FamiliarityMiddleware(world.config.sim.oracle.descriptor_dim)
+    t = 100.0
+    for yaw, frames in ((0.0, 2), (np.pi, 30), (0.0, 2)):
+        world.set_robot_pose(-3.0, 0.0, yaw)
+        for _ in range(frames):
+            t += 0.1
+            oracle.perceive(camera.capture(t), familiarity=memory)
+    truth = oracle.familiarity_truth()
+    assert truth.tiles == 34 * 6 and truth.seen == 2 * 6  # 31 and 32 camera frames back
+    assert truth.auc == 1.0 and truth.mean_seen > 0.9 and truth.mean_unseen < 0.05
+    assert oracle.familiarity_truth().describe().startswith("204 tiles, 12 on seen places")
 
 
 def test_familiarity_middleware_recognises_a_revisited_view(
@@ -177,3 +223,45 @@ def test_other_grids_follow_the_pipeline_config() -> None:
         camera = SimCamera(world, SimClock(), width=80, height=60)
         p = Oracle(camera).perceive(camera.capture())
         assert p.navigability.shape == p.target.shape == p.familiarity.shape == (1, 4)
+
+
+def look_out_and_back() -> Iterator[tuple[float, float, float]]:
+    """Poses 0.1 s apart on the PERC hall: a full turn at point C, 2.1 m out, a full turn,
+    back, a full turn (0.8 rad/s and 0.3 m/s, as the look-around and navigate drive)."""
+    here, there = (-3.6, -2.1), (-5.47, -3.17)
+    out = math.atan2(there[1] - here[1], there[0] - here[0])
+    turn = [0.08 * k for k in range(79)]
+    yield from ((*here, out + a) for a in turn)
+    for a, b, yaw in ((here, there, out), (there, here, out + math.pi)):
+        n = round(math.dist(a, b) / 0.03)
+        yield from (
+            (a[0] + (b[0] - a[0]) * k / n, a[1] + (b[1] - a[1]) * k / n, yaw) for k in range(n)
+        )
+        yield from ((*b, yaw + x) for x in turn)
+
+
+@pytest.mark.slow
+def test_familiarity_tells_seen_from_unseen_places_on_a_drive(shared_maps: list[Path]) -> None:
+    """The real middleware on the oracle's descriptors against the seen views: AUC >= 0.8.
+
+    Every third pose is rendered and perceived (about the 3.5 frames/s a mission's
+    pipeline keeps), from a camera whose rate says so, so the truth's 3 s gap is 10 frames.
+    """
+    perc = [p for p in shared_maps if p.parent.name == "robosim2d_perc"]
+    if not perc:
+        pytest.skip("the PERC map is not among the shared maps")
+    config = load_config_text("")
+    with World.from_map(perc[0], config, backend="tiny") as world:
+        camera = SimCamera(world, SimClock(), width=96, height=72, rate_hz=10 / 3)
+        oracle = Oracle(camera)
+        memory = FamiliarityMiddleware(
+            config.sim.oracle.descriptor_dim, FamiliaritySettings.from_config(config.familiarity)
+        )
+        for i, (x, y, yaw) in enumerate(look_out_and_back()):
+            if i % 3 == 0:
+                world.set_robot_pose(x, y, yaw)
+                oracle.perceive(camera.capture(0.1 * i), familiarity=memory)
+        truth = oracle.familiarity_truth()
+    assert 0.2 < truth.seen / truth.tiles < 0.8  # both kinds of tile, in numbers
+    assert truth.auc >= 0.8, truth.describe()
+    assert truth.mean_seen > 0.6 and truth.mean_unseen < 0.3

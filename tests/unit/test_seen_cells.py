@@ -23,7 +23,9 @@ def test_cells_are_whole_wall_cells_with_edges_off_every_wall_face() -> None:
     # side of one is in the same coarse cell, whichever face it is
     faces = -1.0 + 0.05 * np.arange(60)
     for eps in (1e-9, -1e-9):
-        assert np.array_equal(cells.flat(faces + eps, np.zeros(60)), cells.flat(faces, np.zeros(60)))
+        assert np.array_equal(
+            cells.flat(faces + eps, np.zeros(60)), cells.flat(faces, np.zeros(60))
+        )
     # edges sit half a wall cell off the faces: at x = -1 - 0.025 + k * 0.5
     left, right = cells.flat(np.array([-0.5 - 0.026, -0.5 - 0.024]), np.zeros(2))
     assert right == left + 1

@@ -240,6 +240,25 @@ def test_no_progress_in_target_lock_is_a_trap() -> None:
     assert rig.last().source == TARGET_LOCK
 
 
+def test_a_trap_while_approaching_holds_off_the_next_lock() -> None:
+    """The recovery look-around turns its full circle instead of locking on at once."""
+    rig = MissionRig()
+    to_target_lock(rig)
+    rig.until(TRAPPED, target_far, move=False)
+    trapped_at = rig.t
+    rig.until(LOOK_AROUND, target_far)
+    rig.until(NAVIGATE, target_far)  # the target in view all along: no spot during the turn
+    assert rig.last().trigger == "scan_done"
+    rig.until(TARGET_LOCK, target_far)
+    retry = RoverConfig().target_lock.retry_after_trap_s
+    assert rig.t >= trapped_at + retry
+    fresh = MissionRig()  # a trap from navigate holds nothing off
+    to_trapped(fresh)
+    fresh.until(LOOK_AROUND)
+    fresh.until(TARGET_LOCK, target_far)
+    assert fresh.last().source == LOOK_AROUND
+
+
 def test_held_proximity_halt_is_a_trap() -> None:
     rig = MissionRig()
     to_navigate(rig)

@@ -137,3 +137,12 @@ def test_no_new_frame_keeps_the_last_command() -> None:
 def test_hysteresis_is_validated() -> None:
     with pytest.raises(ValueError, match="lost_threshold"):
         TargetLock(detect_threshold=0.1, lost_threshold=0.2)
+
+
+def test_a_held_off_sighting_confirms_only_frames_after_the_hold() -> None:
+    s = TargetSighting(threshold=0.2, frames=2)
+    s.hold_off(5.0)
+    assert not s.update(seen([0.5, 0.5, 0.5], stamp=4.8))
+    assert not s.update(seen([0.5, 0.5, 0.5], stamp=4.9))  # two frames, both too early
+    assert not s.update(seen([0.5, 0.5, 0.5], stamp=5.0))
+    assert s.update(seen([0.5, 0.5, 0.5], stamp=5.1))

@@ -1,9 +1,10 @@
 """Bug1: head for the target; at an obstacle go once all the way round it, then back to the
 point of the loop closest to the target and leave from there.
 
-As RoboSim2D's ``Bug1``: the loop closes when the robot is back within two steps of the hit
-point after at least ``settings.loop_min_steps`` steps. Unlike RoboSim2D, which always
-retraces the loop backwards, the way to the closest point is the shorter of the two
+The loop closes when the robot is back within two steps of the hit point having turned a
+full circuit (:class:`~rover_fw.eval.baselines.wall.HitReturn`; RoboSim2D's ``Bug1`` counts
+``settings.loop_min_steps`` steps instead, which never closes round a pillar). Unlike
+RoboSim2D, which always retraces the loop backwards, the way to the closest point is the shorter of the two
 (Lumelsky & Stepanov's Bug1). Failures: the closest point gives no free step towards the
 target (the target is enclosed); the robot hits the obstacle again at a hit point it already
 used; or it repeats its own way without passing the hit point (it slid onto another
@@ -19,6 +20,7 @@ import numpy as np
 from rover_fw.eval.baselines.common import BaselineSettings, Finished, Walker, run_walk
 from rover_fw.eval.baselines.wall import (
     LEFT,
+    HitReturn,
     VisitMemory,
     first_free,
     follow_step,
@@ -49,11 +51,14 @@ def circumnavigate(w: Walker, side: float) -> list[Point]:
     memory = VisitMemory(step, w.settings.loop_min_steps)
     wall = obstacle_ahead(w)
     w.move_heading(first_free(w, w.bearing(), side), step)  # the bearing is blocked
-    while len(loop) < w.settings.loop_min_steps or math.dist(w.pos, hit) >= 2 * step:
+    back = HitReturn(hit, w.heading, step)
+    while True:
         loop.append(w.pos)
         if memory.add_run(loop[-2], w.pos, w.heading):
             raise Finished(False, "loop: circling without coming back to the hit point")
         w.move_heading(*follow_step(w, side, wall))
+        if back.moved(w.pos, w.heading):
+            break
     pts = np.asarray(loop)
     arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
     q = int(np.argmin(np.hypot(*(pts - np.asarray(w.target)).T)))

@@ -4,10 +4,10 @@ m-line is met again closer to the target than the hit point, then leave along it
 The leave rule is Lumelsky & Stepanov's: the crossing must be nearer the target than the
 hit point (by more than a step) and give a free step towards the target. RoboSim2D's
 ``Bug2`` leaves at any crossing, which can cycle between crossings for ever. Loop
-detection: coming back within two steps of the hit point (after
-``settings.loop_min_steps`` steps) means no such crossing exists - the target is
-unreachable - and so do a new hit at an old hit point and repeating its own way without
-passing the hit point.
+detection: coming back to the hit point after a full circuit
+(:class:`~rover_fw.eval.baselines.wall.HitReturn`: within two steps, past the closest
+approach) means no such crossing exists - the target is unreachable - and so do a new hit
+at an old hit point and repeating its own way without passing the hit point.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import numpy as np
 from rover_fw.eval.baselines.common import BaselineSettings, Finished, Walker, run_walk
 from rover_fw.eval.baselines.wall import (
     LEFT,
+    HitReturn,
     VisitMemory,
     first_free,
     follow_step,
@@ -45,7 +46,7 @@ def follow_to_leave_point(w: Walker, side: float, line: tuple[Point, Point]) -> 
     wall = obstacle_ahead(w)
     heading, length = first_free(w, w.bearing(), side), step  # the bearing is blocked
     memory = VisitMemory(step, w.settings.loop_min_steps)
-    steps = 0
+    back = HitReturn(hit, heading, step)
     while True:
         a = w.pos
         b = (a[0] + length * math.cos(heading), a[1] + length * math.sin(heading))
@@ -55,8 +56,7 @@ def follow_to_leave_point(w: Walker, side: float, line: tuple[Point, Point]) -> 
             if w.step_ok(np.array([w.bearing()]))[0]:
                 return
         w.move(b)  # the rest of the step, from the crossing where it did not leave
-        steps += 1
-        if steps >= w.settings.loop_min_steps and math.dist(w.pos, hit) < 2 * step:
+        if back.moved(w.pos, w.heading):
             raise Finished(False, "target unreachable: back at the hit point")
         if memory.add_run(a, w.pos, w.heading):
             raise Finished(False, "loop: circling without coming back to the hit point")

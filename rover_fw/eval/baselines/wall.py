@@ -100,6 +100,38 @@ def cast_to_target(w: Walker) -> bool:
     return True
 
 
+class HitReturn:
+    """Tells when a boundary follower is back at its hit point after going round.
+
+    Back means: within two steps of the hit point, having turned through more than three
+    quarters of a full turn since leaving it (one circuit of an obstacle turns the heading
+    by 360 degrees, a detour into a pocket and out again by about 0), and no nearer to it
+    than one move before, which was within them (the robot has passed its closest
+    approach). ``heading`` is the one it leaves the hit point with. A step count
+    (RoboSim2D's ``max(10, 10 r / step)``, 25 steps) cannot tell a lap apart: the loop
+    round an obstacle shorter than 25 steps never closed (on the Nav2 depot map Bug1
+    circled a pillar of 0.2 m until its loop detection failed it). Waiting for the closest
+    approach meets a leave point within two steps of the hit point (an m-line that clips a
+    corner) before the return counts; Bug2 used to stop short of it, "target
+    unreachable"."""
+
+    def __init__(self, hit: Point, heading: float, step_m: float) -> None:
+        self.hit = hit
+        self.heading = heading
+        self.tol = 2 * step_m
+        self.turned = 0.0  # heading change since the hit point, rad
+        self.last = math.inf  # distance to the hit point after the move before
+
+    def moved(self, pos: Point, heading: float) -> bool:
+        """Record a move that ended at ``pos`` heading ``heading``; True once back."""
+        self.turned += math.remainder(heading - self.heading, math.tau)
+        self.heading = heading
+        d = math.dist(pos, self.hit)
+        back = abs(self.turned) > 1.5 * math.pi and self.tol > self.last and d >= self.last
+        self.last = d
+        return back
+
+
 class VisitMemory:
     """Positions driven through (every step), to tell a repeat of the same way apart.
 
