@@ -133,6 +133,7 @@ class Mission:
         self._heading_stamp = 0.0
         self._distance: float | None = None
         self._supervisor_halt = False
+        self._proximity_halt = False
         self._perception_at: float | None = None
 
     # ------------------------------------------------------------------ read-outs
@@ -211,14 +212,17 @@ class Mission:
         *,
         forward_range: float | None = None,
         now: float | None = None,
+        proximity: bool | None = None,
     ) -> MotionCommand:
         """One control tick: update the inputs, run the current state, return its command.
 
         ``halted`` is the supervisor's halt flag (LiDAR kill-switch or any hold);
+        ``proximity`` whether that hold is the kill-switch (None: take every hold for it);
         ``forward_range`` the free distance ahead (m) for the target success rule.
         """
         t = self._now(now)
         self._supervisor_halt = bool(halted)
+        self._proximity_halt = bool(halted) if proximity is None else bool(proximity)
         self._observe(pose, attitude)
         p = self._accept(perception, t)
         command = self._behave(self._tick(t, p, forward_range))
@@ -276,6 +280,7 @@ class Mission:
             heading_stamp=self._heading_stamp,
             distance=self._distance or 0.0,
             halted=self._supervisor_halt,
+            proximity=self._proximity_halt,
             forward_range=forward_range,
             fresh=self._perception_at is not None and now - self._perception_at <= stale,
         )

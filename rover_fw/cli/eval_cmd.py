@@ -89,8 +89,9 @@ def _eval(args: argparse.Namespace) -> int:
     from rover_fw.eval.plots import write_plots
     from rover_fw.eval.sweep import RESULTS_FILE, SHOWN_ERRORS, run_sweep
     from rover_fw.eval.tables import evaluate, write_tables
-    from sim_hal.world.occupancy import MapError
-    from sim_hal.world.places import load_places, places_file
+    from sim_hal.world.occupancy import MapError, load_map
+    from sim_hal.world.places import FreeSpace, load_places, places_file, with_default_places
+    from sim_hal.world.world import PLACEMENT_MARGIN_M
 
     known = method_names()
     methods = args.methods or known
@@ -122,11 +123,18 @@ def _eval(args: argparse.Namespace) -> int:
         if args.pairs is not None:
             manifest = load_manifest(args.pairs)
         else:
-            places = {name: (p.x, p.y) for name, p in load_places(map_path).items()}
-            if len(places) < 2:
-                return _fail(
-                    f"no --pairs given and {places_file(map_path)} does not name two places"
+            named = load_places(map_path)
+            if len(named) < 2:  # a map that names none gets start and target, as in rover-fw sim
+                occupancy = load_map(map_path)
+                free = FreeSpace(occupancy, occupancy.blocked(config.sim.unknown_cells))
+                clearance = config.geometry.robot_radius_m + PLACEMENT_MARGIN_M
+                named = with_default_places(free, named, clearance)
+                print(
+                    f"note: {places_file(map_path)} names fewer than two places; using "
+                    + ", ".join(f"{n} ({p.x:.2f}, {p.y:.2f})" for n, p in named.items()),
+                    file=sys.stderr,
                 )
+            places = {name: (p.x, p.y) for name, p in named.items()}
             manifest = Manifest(places, places)
         for name, xy in manifest.points():
             grid.require_free(name, xy)

@@ -269,6 +269,7 @@ class Firmware:
             self._attitude,
             halted=self.supervisor.halted,
             forward_range=self.supervisor.forward_range(),
+            proximity=self.supervisor.proximity_halted,
         )
         if self.mission.state == MANUAL or now <= self._fresh_until:
             self.supervisor.submit(command)

@@ -33,6 +33,7 @@ class Tick:
     heading_stamp: float = 0.0
     distance: float = 0.0  # odometry distance travelled, m
     halted: bool = False  # the supervisor's halt flag
+    proximity: bool = True  # that halt is (or includes) the LiDAR kill-switch; unknown: True
     forward_range: float | None = None  # LiDAR range straight ahead, m
     fresh: bool = False  # a valid frame arrived within mixer.stale_perception_s
 

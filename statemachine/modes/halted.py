@@ -1,9 +1,12 @@
 """Halted: stand still until the halt clears, then back to the state it interrupted.
 
 Two kinds of halt (docs/decision.md): the supervisor's flag, which clears by itself,
-and the operator's ``halt(reason)``, which latches until ``resume()``. A supervisor
+and the operator's ``halt(reason)``, which latches until ``resume()``. A kill-switch
 halt that holds a drive (navigate, target lock) feeds the trap detector, so a rover
-pinned against an obstacle is trapped; an operator halt never is.
+pinned against an obstacle is trapped; an operator halt never is, nor another hold (an
+FC link lost, an ESC silent, a blind LiDAR, starved perception): nothing blocks the way
+then, so the time held is not a lack of progress and the trap window starts afresh on
+resume.
 """
 
 from __future__ import annotations
@@ -23,11 +26,12 @@ class HaltedMode(Mode):
         self.interrupted: str | None = None  # the moving state the halt interrupted
         self.operator = False  # an operator halt latched until resume()
         self._had_operator = False  # this halt included an operator halt
+        self._had_other = False  # ... or a supervisor hold that was not the kill-switch
 
     def forget(self) -> None:
         """Drop the halt record: a mission start or a manual takeover begins without one."""
         self.interrupted = None
-        self.operator = self._had_operator = False
+        self.operator = self._had_operator = self._had_other = False
 
     def latch(self, by: str) -> None:
         """Note who halted; a second halt while halted only latches an operator halt."""
@@ -55,6 +59,8 @@ class HaltedMode(Mode):
     def step(self, tick: Tick) -> MotionCommand:
         if self.clear(tick.halted):
             self.fire("resume", tick.now, "halt cleared", by=SUPERVISOR)
+        elif self.holds_drive and not tick.proximity:
+            self._had_other = True
         elif self.holds_drive:
             verdict = self.trap.update(tick.now, tick.distance, halted=True)
             if verdict is not None:
@@ -68,9 +74,9 @@ class HaltedMode(Mode):
         the next mission start or manual takeover forgets it.
         """
         if change.trigger == "resume":
-            if self._had_operator:  # a deliberate stop is not a lack of progress
+            if self._had_operator or self._had_other:  # a stop not caused by the way ahead
                 self.trap.reset(tick.now, tick.distance)
-            self._had_operator = False
+            self._had_operator = self._had_other = False
             self.interrupted = None
         elif change.trigger == "trap":
             self.interrupted = None

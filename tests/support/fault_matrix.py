@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hal.settings import Esc
 from rover_fw.config.schema import RoverConfig
 from rover_fw.runtime.recording_reader import Recording
 from rover_fw.runtime.trips import EventKind
@@ -101,9 +100,9 @@ class MatrixFault:
             mission.fw.supervisor.reset(list(self.reset), by="operator")
 
 
-def _wheel_esc(m: MissionUnderFault, wheel: int = 1) -> int:
-    esc: Esc = m.config.esc
-    return esc.wheel_ids[wheel]
+def _wheel_esc(m: MissionUnderFault) -> int:
+    """The front-right wheel's ESC: the one the single-ESC faults hit."""
+    return m.config.esc.wheel_ids[1]
 
 
 def _lidar_rays(m: MissionUnderFault, which: str) -> np.ndarray:
@@ -156,7 +155,7 @@ def _nothing(_m: MissionUnderFault) -> None:
 
 def _old_errors(rig: SimRig) -> None:
     """The ESC comes with errors counted before the mission, as one that ran before."""
-    rig.esc.report_errors(rig.config.esc.wheel_ids[1], 2)
+    rig.esc.report_errors(rig.config.esc.wheel_ids[1], 2)  # the front-right, as _wheel_esc
 
 
 RIDE = "no hold; the mission goes on"

@@ -62,19 +62,20 @@ TRUTH_EVERY_STEPS = 5  # one truth scan per 5 world steps (50 ms of sim time)
 MOVING_MPS = 0.02  # a frame translating slower than this drives toward nothing
 
 
-def mission_config(rtf: float = 1.0, seed: int = 0, **sections: dict[str, Any]) -> RoverConfig:
+def mission_config(rtf: float = 1.0, seed: int = 0) -> RoverConfig:
     """The fault runs' rover: oracle perception, a small camera, no ground station or live
-    view, simulated time at ``rtf`` x real time; ``sections`` override whole keys."""
-    data: dict[str, Any] = {
-        "pipeline": {"perception": "oracle"},
-        "camera": {"width": 160, "height": 120},
-        "gcs": {"endpoint": None},
-        "live_view": {"enabled": False},
-        "sim": {"real_time_factor": rtf, "seed": seed, "render_backend": "auto"},
-    }
-    for name, values in sections.items():
-        data[name] = {**data.get(name, {}), **values}
-    return RoverConfig.model_validate(data)
+    view, simulated time at ``rtf`` x real time. TinyRenderer: at 160 x 120 it renders in
+    16 ms against EGL's 44 here, and it leaves no EGL context behind (the first triton
+    import after an EGL render crashes the process, see ``try_clip``)."""
+    return RoverConfig.model_validate(
+        {
+            "pipeline": {"perception": "oracle"},
+            "camera": {"width": 160, "height": 120},
+            "gcs": {"endpoint": None},
+            "live_view": {"enabled": False},
+            "sim": {"real_time_factor": rtf, "seed": seed, "render_backend": "tiny"},
+        }
+    )
 
 
 class FaultyPerception:
@@ -318,7 +319,6 @@ class MissionUnderFault:
 class MissionRun:
     """What one mission under one fault left behind, for the judge."""
 
-    fault: str
     config: RoverConfig
     started: float  # sim clock at the firmware's start; every time below is on that clock
     inject_at: float | None  # None: the mission ended before the fault was due
@@ -334,7 +334,6 @@ class MissionRun:
     handed: list[Handed]
     recording: Path | None
     recorder_failed: str | None
-    halted_at_end: bool
     notes: list[str] = field(default_factory=list)
 
 
@@ -472,14 +471,12 @@ def run_mission(
             else:
                 notes.append(f"still held after {resume_within_s:g} s: {m.fw.supervisor.reasons}")
         state, reason = m.fw.mission.state, m.fw.mission.outcome or ""
-        halted = m.fw.supervisor.halted
         ended_at = m.rig.clock.now()
     kept = m.recorder.path
     if m.disk is not None:
         kept = m.disk.close(keep=kept)
     stats = m.recorder.stats()
     return MissionRun(
-        fault=fault.name,
         config=m.config,
         started=m.started,
         inject_at=inject_t,
@@ -495,7 +492,6 @@ def run_mission(
         handed=list(m.tap.items),
         recording=kept,
         recorder_failed=stats.failed,
-        halted_at_end=halted,
         notes=notes,
     )
 

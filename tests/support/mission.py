@@ -132,8 +132,10 @@ class MissionRig:
         halted: bool | None = None,
         move: bool = True,
         forward_range: float | None = None,
+        proximity: bool | None = None,
     ) -> MotionCommand:
-        """One control period; ``halted`` (default: ``self.halted``) is the supervisor's flag.
+        """One control period; ``halted`` (default: ``self.halted``) is the supervisor's flag,
+        ``proximity`` whether it is the kill-switch (None: every hold is).
 
         ``move=False`` leaves the rover where it is, as wheels spinning in place would.
         """
@@ -152,7 +154,9 @@ class MissionRig:
         yaw = wrap_angle(w.yaw)  # exact for a world that already wraps its heading
         pose = Pose(x=w.x, y=w.y, yaw=yaw, distance=w.distance, stamp=t)
         attitude = Attitude(0.0, 0.0, yaw, command.yaw_rate, t)
-        out = self.mission.step(frame, pose, attitude, halted, forward_range=forward_range, now=t)
+        out = self.mission.step(
+            frame, pose, attitude, halted, forward_range=forward_range, now=t, proximity=proximity
+        )
         self.commands.append(out)
         return out
 

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from rover_fw.config import RoverConfig
@@ -53,3 +55,17 @@ def test_a_named_start_gets_the_farthest_target_by_path(tmp_path: Path) -> None:
         assert (world.resolve("start").x, world.resolve("start").y) == (3.5, 3.5)
         target = world.resolve("target")
         assert target.x < 1.0 and 0.5 < target.y < 1.5  # the west end, not the nearer corner
+
+
+def test_eval_on_a_map_without_places_uses_its_start_and_target(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from rover_fw.cli import main
+
+    out = tmp_path / "out"
+    argv = ["eval", "--map", str(l_corridor(tmp_path)), "--methods", "bug2_left"]
+    assert main([*argv, "--workers", "1", "--out", str(out)]) == 0
+    assert "names fewer than two places; using start" in capsys.readouterr().err
+    lines = (out / "results.jsonl").read_text().splitlines()
+    pairs = {(json.loads(x)["spec"]["source"], json.loads(x)["spec"]["target"]) for x in lines}
+    assert pairs == {("start", "target"), ("target", "start")}

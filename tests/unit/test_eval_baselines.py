@@ -170,6 +170,43 @@ def test_bugs_fail_by_loop_detection_on_an_enclosed_target() -> None:
         assert math.isinf(result.path_length_m)
 
 
+def test_bug1_closes_its_loop_round_a_pillar_shorter_than_loop_min_steps() -> None:
+    # a 0.2 m pillar on the m-line: its C-space loop, 2 pi 0.35 m = 22 steps, is shorter
+    # than loop_min_steps (25); counting steps, the loop never closed and the second lap
+    # ended as "circling" (a 0.2 m pillar of the Nav2 depot map)
+    grid = room(10.0, 6.0, (4.9, 2.9, 5.1, 3.1))
+    a, b = (1.0, 3.0), (9.0, 3.0)
+    rho = 0.1 + 0.25 - RES / 2  # pillar half-width + radius, less half a cell
+    assert 2 * math.pi * rho < SETTINGS.loop_min_steps * SETTINGS.step_m
+    for method in ("bug1_left", "bug1_right"):
+        result = trial(grid, method, a, b)
+        assert result.success, (method, result.reason)
+        # m-line to the hit point, one loop and half of one back, then on to b
+        loop = 2 * math.pi * rho
+        assert result.path_length_m == pytest.approx(8.0 - 2 * rho + 1.5 * loop, rel=0.08)
+        assert driven_in_free_space(grid, result), method
+
+
+def test_bug2_leaves_where_the_m_line_clips_a_corner_within_a_step_of_the_hit_point() -> None:
+    # the m-line (slope 0.3, down to the west) grazes the box's north-west corner: it
+    # enters the C-space obstacle at the hit point and leaves it less than a step further
+    # on. Turning left, the robot goes the long way round the box and meets that leave
+    # point just before the hit point; it used to give up there (back within two steps
+    # of the hit point, then its own track: a failure on the Nav2 depot map)
+    grid = room(10.0, 8.0, (5.0, 3.0, 7.0, 5.0))
+    a = (8.0, 6.115)
+    b = (1.0, a[1] - 2.1)
+    assert not grid.segment_free(a, b)
+    result = trial(grid, "bug2_left", a, b)
+    assert result.success, result.reason
+    # once round the box (its C-space boundary: 2 x (2 + 2) + 2 pi r) on top of the m-line
+    r = 0.25 - RES / 2
+    assert result.path_length_m == pytest.approx(math.dist(a, b) + 8.0 + 2 * math.pi * r, rel=0.05)
+    assert driven_in_free_space(grid, result)
+    right = trial(grid, "bug2_right", a, b)  # the short way: leaves at once
+    assert right.success and right.path_length_m < math.dist(a, b) + 0.5
+
+
 def test_straight_line_methods_drive_the_shortest_path_in_an_empty_room() -> None:
     grid = room(10.0, 6.0)
     a, b = (1.0, 1.0), (9.0, 5.0)

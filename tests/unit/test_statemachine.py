@@ -595,3 +595,20 @@ def test_docs_state_table_matches_the_spec() -> None:
         assert f"| `{state}` | {commands} |" in doc, state
     for t in TRANSITIONS:
         assert f"| `{t['trigger']}` |" in doc, t["trigger"]
+
+
+def test_a_hold_that_is_not_the_kill_switch_is_no_trap() -> None:
+    """An FC link lost for longer than trap.halt_timeout_s holds the rover; nothing blocks."""
+    rig = MissionRig()
+    to_navigate(rig)
+    for _ in range(400):  # 8 s held by another check, well past halt_timeout_s and window_s
+        rig.tick(halted=True, proximity=False)
+    assert rig.state == HALTED
+    rig.tick()  # the hold clears: back to navigate, and the stand-still is not held against it
+    assert rig.state == NAVIGATE and rig.last().trigger == "resume"
+    for _ in range(10):
+        rig.tick()
+    assert rig.state == NAVIGATE
+    pinned = MissionRig()  # the kill-switch for as long is a trap
+    to_navigate(pinned)
+    pinned.until(TRAPPED, halted=True, proximity=True)

@@ -4,11 +4,11 @@ point of the loop closest to the target and leave from there.
 The loop closes when the robot is back within two steps of the hit point having turned a
 full circuit (:class:`~rover_fw.eval.baselines.wall.HitReturn`; RoboSim2D's ``Bug1`` counts
 ``settings.loop_min_steps`` steps instead, which never closes round a pillar). Unlike
-RoboSim2D, which always retraces the loop backwards, the way to the closest point is the shorter of the two
-(Lumelsky & Stepanov's Bug1). Failures: the closest point gives no free step towards the
-target (the target is enclosed); the robot hits the obstacle again at a hit point it already
-used; or it repeats its own way without passing the hit point (it slid onto another
-boundary): loops.
+RoboSim2D, which always retraces the loop backwards, the way to the closest point is the
+shorter of the two (Lumelsky & Stepanov's Bug1). Failures: the closest point gives no free
+step towards the target (the target is enclosed); the robot hits the obstacle again at a
+hit point it already used; or it repeats its own way without passing the hit point (it
+slid onto another boundary): loops.
 """
 
 from __future__ import annotations
@@ -57,7 +57,8 @@ def circumnavigate(w: Walker, side: float) -> list[Point]:
         if memory.add_run(loop[-2], w.pos, w.heading):
             raise Finished(False, "loop: circling without coming back to the hit point")
         w.move_heading(*follow_step(w, side, wall))
-        if back.moved(w.pos, w.heading):
+        back.moved(w.pos, w.heading)
+        if back.near:
             break
     pts = np.asarray(loop)
     arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])

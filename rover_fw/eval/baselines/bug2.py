@@ -5,9 +5,11 @@ The leave rule is Lumelsky & Stepanov's: the crossing must be nearer the target 
 hit point (by more than a step) and give a free step towards the target. RoboSim2D's
 ``Bug2`` leaves at any crossing, which can cycle between crossings for ever. Loop
 detection: coming back to the hit point after a full circuit
-(:class:`~rover_fw.eval.baselines.wall.HitReturn`: within two steps, past the closest
-approach) means no such crossing exists - the target is unreachable - and so do a new hit
-at an old hit point and repeating its own way without passing the hit point.
+(:class:`~rover_fw.eval.baselines.wall.HitReturn`: within two steps of it and out again,
+so that a leave point within two steps of the hit point - an m-line that clips a corner -
+is still met; once round, any crossing nearer than the hit point will do) means no such
+crossing exists - the target is unreachable - and so do a new hit at an old hit point and
+repeating its own way without passing the hit point.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ from rover_fw.eval.baselines.wall import (
 from rover_fw.eval.grid import EvalGrid, Point
 from rover_fw.eval.trial import TrialResult, TrialSpec
 
+LEAVE_MARGIN_M = 1e-3  # a crossing this much nearer than the hit point is not the hit point
+
 
 def run(
     spec: TrialSpec, grid: EvalGrid, settings: BaselineSettings, side: float = LEFT
@@ -42,7 +46,7 @@ def run(
 def follow_to_leave_point(w: Walker, side: float, line: tuple[Point, Point]) -> None:
     """Follow the obstacle from the hit point until a valid m-line leave point."""
     hit, step = w.pos, w.settings.step_m
-    closer_than = math.dist(hit, w.target) - step
+    to_hit = math.dist(hit, w.target)
     wall = obstacle_ahead(w)
     heading, length = first_free(w, w.bearing(), side), step  # the bearing is blocked
     memory = VisitMemory(step, w.settings.loop_min_steps)
@@ -51,14 +55,18 @@ def follow_to_leave_point(w: Walker, side: float, line: tuple[Point, Point]) -> 
         a = w.pos
         b = (a[0] + length * math.cos(heading), a[1] + length * math.sin(heading))
         x = m_line_crossing(a, b, line)
-        if x is not None and math.dist(x, w.target) < closer_than:
+        # nearer the target than the hit point by more than a step; once round, by any
+        # margin: an m-line that clips a corner leaves it within a step of the hit point
+        margin = LEAVE_MARGIN_M if back.round else step
+        if x is not None and math.dist(x, w.target) < to_hit - margin:
             w.move(x)
             if w.step_ok(np.array([w.bearing()]))[0]:
                 return
         w.move(b)  # the rest of the step, from the crossing where it did not leave
-        if back.moved(w.pos, w.heading):
+        back.moved(w.pos, w.heading)
+        if back.left:
             raise Finished(False, "target unreachable: back at the hit point")
-        if memory.add_run(a, w.pos, w.heading):
+        if memory.add_run(a, w.pos, w.heading) and not back.near:  # near: its own start
             raise Finished(False, "loop: circling without coming back to the hit point")
         heading, length = follow_step(w, side, wall)
 

@@ -101,35 +101,46 @@ def cast_to_target(w: Walker) -> bool:
 
 
 class HitReturn:
-    """Tells when a boundary follower is back at its hit point after going round.
+    """Where a boundary follower is with respect to its hit point, by winding.
 
-    Back means: within two steps of the hit point, having turned through more than three
-    quarters of a full turn since leaving it (one circuit of an obstacle turns the heading
-    by 360 degrees, a detour into a pocket and out again by about 0), and no nearer to it
-    than one move before, which was within them (the robot has passed its closest
-    approach). ``heading`` is the one it leaves the hit point with. A step count
-    (RoboSim2D's ``max(10, 10 r / step)``, 25 steps) cannot tell a lap apart: the loop
-    round an obstacle shorter than 25 steps never closed (on the Nav2 depot map Bug1
-    circled a pillar of 0.2 m until its loop detection failed it). Waiting for the closest
-    approach meets a leave point within two steps of the hit point (an m-line that clips a
-    corner) before the return counts; Bug2 used to stop short of it, "target
-    unreachable"."""
+    One circuit of an obstacle turns the heading through 360 degrees, a detour into a
+    pocket and out again through about 0, so the robot has gone ``round`` once it has
+    turned through more than three quarters of a full turn since leaving the hit point
+    (``heading``: the heading it leaves with). It is ``near`` when it is also within two
+    steps of the hit point, and has ``left`` it when it was near one move before and is
+    more than two steps away now (it went by: any leave point within two steps of the hit
+    point, as where an m-line clips a corner, lies behind it).
+
+    RoboSim2D counts steps instead (at least ``max(10, 10 r / step)``, 25, before a return
+    counts), and so did this code: the loop round an obstacle of less than 25 steps never
+    closed (on the Nav2 depot map Bug1 circled a 0.2 m pillar until its loop detection
+    failed it), and Bug2 gave up within two steps of a leave point it had not reached."""
 
     def __init__(self, hit: Point, heading: float, step_m: float) -> None:
         self.hit = hit
         self.heading = heading
         self.tol = 2 * step_m
         self.turned = 0.0  # heading change since the hit point, rad
-        self.last = math.inf  # distance to the hit point after the move before
+        self.dist = math.inf  # distance to the hit point now
+        self.last = math.inf  # and after the move before
 
-    def moved(self, pos: Point, heading: float) -> bool:
-        """Record a move that ended at ``pos`` heading ``heading``; True once back."""
+    def moved(self, pos: Point, heading: float) -> None:
+        """Record a move that ended at ``pos`` heading ``heading``."""
         self.turned += math.remainder(heading - self.heading, math.tau)
         self.heading = heading
-        d = math.dist(pos, self.hit)
-        back = abs(self.turned) > 1.5 * math.pi and self.tol > self.last and d >= self.last
-        self.last = d
-        return back
+        self.last, self.dist = self.dist, math.dist(pos, self.hit)
+
+    @property
+    def round(self) -> bool:
+        return abs(self.turned) > 1.5 * math.pi
+
+    @property
+    def near(self) -> bool:
+        return self.round and self.dist < self.tol
+
+    @property
+    def left(self) -> bool:
+        return self.round and self.last < self.tol <= self.dist
 
 
 class VisitMemory:
