@@ -74,7 +74,7 @@ limits:
   time_limit_s: 900.0                   # mission fails after this many seconds
 
 pipeline:
-  mode: concurrent                      # concurrent (4 stages, newest result wins) or sequential
+  mode: auto                            # auto (sequential when a CPU encoder uses every core, else concurrent), concurrent (4 stages, newest result wins) or sequential
   perception: clip                      # clip, oracle (simulation only, always labelled) or auto
   grid_rows: 2                          # tile rows: near, far
   grid_cols: 3                          # tile columns: left, centre, right

@@ -51,7 +51,7 @@ class OdometrySettings(Section):
 
 
 class Pipeline(GridSettings):
-    mode: Literal["concurrent", "sequential"] = "concurrent"
+    mode: Literal["auto", "concurrent", "sequential"] = "auto"
     perception: Literal["clip", "oracle", "auto"] = "clip"
     encoder: Literal["auto", "onnx", "openvino", "torch"] = "auto"
     model: str = "ViT-B-32"

@@ -41,6 +41,7 @@ from rover_fw.runtime.gcs.link import GcsCallbacks, GcsLink
 from rover_fw.runtime.gcs.modes import GcsMode
 from rover_fw.runtime.gcs.snapshot import TelemetrySnapshot
 from rover_fw.runtime.pipeline import DelayMeter, Pipeline, Stage
+from rover_fw.runtime.pipeline_mode import choose_mode
 from rover_fw.runtime.recorder import LogForwarder, Recorder
 from rover_fw.runtime.report import (
     ABORTED,
@@ -136,6 +137,8 @@ class Firmware:
             on_output=self._on_output,
             on_scan=recorder.scan if recorder is not None else None,
         )
+        self.pipeline_mode, self.pipeline_mode_reason = choose_mode(config.pipeline, perception)
+        log.info("pipeline: %s (%s)", self.pipeline_mode, self.pipeline_mode_reason)
         self.pipeline = Pipeline(
             source=self._read_frame,
             stages=[
@@ -146,7 +149,7 @@ class Firmware:
             ],
             sink=lambda _cmd, _packet: None,
             clock=self.clock,
-            mode=config.pipeline.mode,
+            mode=self.pipeline_mode,  # type: ignore[arg-type]
         )
         self.gcs: GcsLink | None = None
         if gcs and config.gcs.endpoint is not None:
@@ -438,7 +441,7 @@ class Firmware:
             else None,
             extra={
                 "odometry distance": f"{self._pose.distance:.2f} m" if self._pose else "n/a",
-                "pipeline mode": self.config.pipeline.mode,
+                "pipeline mode": f"{self.pipeline_mode} ({self.pipeline_mode_reason})",
                 "frames dropped before inference": self.pipeline.dropped().get("inference", 0),
             },
         )
