@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hal.types import wrap_angle
+from statemachine.ties import level
 
 
 def difference(a: float, b: float) -> float:
@@ -16,6 +17,21 @@ def column_bearings(cols: int, hfov_rad: float) -> np.ndarray:
     """Bearing of each tile column's centre, CCW positive (col 0, the left one, is positive)."""
     centres = (np.arange(cols) + 0.5) / cols  # 0..1 across the image, left to right
     return (0.5 - centres) * hfov_rad
+
+
+def column_softmax(
+    score: np.ndarray, hfov_rad: float, temperature: float
+) -> tuple[np.ndarray, float]:
+    """Softmax weights of the column scores at ``temperature`` and their bearing (rad).
+
+    Columns tied with the best (``ties.level``) weigh exactly the same, and the sum pairs
+    mirrored columns (= weights @ bearings, as bearings mirror about the centre) so it is
+    exactly 0 when the weights are symmetric, which a dot product's rounding is not.
+    """
+    logits = level(score) / temperature
+    weights = np.exp(logits) / np.exp(logits).sum()
+    bearing = float((weights - weights[::-1]) @ column_bearings(len(score), hfov_rad)) / 2.0
+    return weights, bearing
 
 
 def row_weights(rows: int, decay: float) -> np.ndarray:

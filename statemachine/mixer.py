@@ -18,9 +18,8 @@ import numpy as np
 from hal.perception import Perception
 from hal.settings import Geometry
 from hal.types import MotionCommand
-from statemachine.angles import column_bearings, row_weights
+from statemachine.angles import column_bearings, column_softmax, row_weights
 from statemachine.settings import Mixer
-from statemachine.ties import level
 
 
 @dataclass(frozen=True)
@@ -59,8 +58,7 @@ class MotionMixer:
         w = row_weights(p.rows, s.row_decay)
         score = w @ self.tile_scores(p)
         nav = w @ p.navigability
-        logits = level(score) / s.temperature  # columns tied with the best weigh the same
-        weights = np.exp(logits) / np.exp(logits).sum()
+        weights, bearing = column_softmax(score, self.hfov, s.temperature)
         bearings = column_bearings(p.cols, self.hfov)
         free = np.maximum(nav, 0.0)
         left, right = free[bearings > 0].sum(), free[bearings < 0].sum()
@@ -69,9 +67,7 @@ class MotionMixer:
             column_score=score,
             column_navigability=nav,
             weights=weights,
-            # = weights @ bearings (bearings mirror about the centre), but exactly 0 when the
-            # weights do, which a dot product's rounding is not
-            bearing=float((weights - weights[::-1]) @ bearings) / 2.0,
+            bearing=bearing,
             navigability=float(weights @ nav),
             balance=balance,
         )

@@ -20,9 +20,9 @@ import numpy as np
 
 from hal.perception import Perception
 from hal.types import MotionCommand
-from statemachine.angles import column_bearings
+from statemachine.angles import column_bearings, column_softmax
 from statemachine.settings import TargetLock as TargetLockSettings
-from statemachine.ties import level, side
+from statemachine.ties import side
 
 
 class TargetSighting:
@@ -56,24 +56,18 @@ def target_bearing(p: Perception, hfov_rad: float, floor: float) -> float | None
     return float(excess @ column_bearings(p.cols, hfov_rad) / excess.sum())
 
 
-def approach_bearing(p: Perception, hfov_rad: float, s: TargetLockSettings) -> float | None:
+def approach_bearing(p: Perception, hfov_rad: float, s: TargetLockSettings) -> float:
     """Where to drive while the target is in view (rad, CCW positive), around what blocks it.
 
     Column score ``D_c = target_gain * (target_c - lost_threshold)+ + avoid_weight * nav_c``
     (target_c the column's best score, nav_c its near-row navigability), softmax at
     ``steer_temperature``: a clear target column wins, a blocked one loses to the free
     column beside it, so the rover steers past a shelf corner instead of into it. With
-    ``avoid_weight`` 0 it is :func:`target_bearing`, straight at the target.
+    ``avoid_weight`` 0 the caller drives straight at :func:`target_bearing` instead.
     """
     excess = np.maximum(p.target.max(axis=0) - s.lost_threshold, 0.0)
-    if excess.sum() <= 0:
-        return None
-    if s.avoid_weight == 0:
-        return target_bearing(p, hfov_rad, s.lost_threshold)
     score = s.target_gain * excess + s.avoid_weight * p.navigability[0]
-    logits = level(score) / s.steer_temperature  # columns tied with the best weigh the same
-    weights = np.exp(logits) / np.exp(logits).sum()
-    return float((weights - weights[::-1]) @ column_bearings(p.cols, hfov_rad)) / 2.0
+    return column_softmax(score, hfov_rad, s.steer_temperature)[1]
 
 
 @dataclass(frozen=True)
@@ -93,7 +87,6 @@ class TargetLockBehaviour:
         self.settings = settings
         self.hfov = hfov_rad
         self.approach_speed = approach_speed
-        self._ahead: dict[int, np.ndarray] = {}
         self.begin(0.0)
 
     def begin(self, now: float) -> None:
@@ -104,10 +97,7 @@ class TargetLockBehaviour:
 
     def ahead(self, cols: int) -> np.ndarray:
         """The columns straight ahead: centre within half a column of bearing 0."""
-        if cols not in self._ahead:
-            half = self.hfov / (2 * cols)
-            self._ahead[cols] = np.abs(column_bearings(cols, self.hfov)) <= half + 1e-9
-        return self._ahead[cols]
+        return np.abs(column_bearings(cols, self.hfov)) <= self.hfov / (2 * cols) + 1e-9
 
     def near_ahead(self, p: Perception) -> float:
         """Best target score of the near row straight ahead."""
@@ -127,8 +117,7 @@ class TargetLockBehaviour:
         if p is not None:
             seen_at = target_bearing(p, self.hfov, s.lost_threshold)
             if seen_at is not None:
-                bearing = approach_bearing(p, self.hfov, s)
-                assert bearing is not None  # the same columns see the target
+                bearing = seen_at if s.avoid_weight == 0 else approach_bearing(p, self.hfov, s)
                 self.last_seen = now
                 self.last_bearing = seen_at  # a lost target is searched for where it was
                 speed = self.approach_speed * max(math.cos(bearing), 0.0)

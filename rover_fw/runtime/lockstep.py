@@ -22,10 +22,7 @@ PROGRESS_EVERY_S = 0.5  # wall seconds between progress calls
 
 
 class Stepper(Protocol):
-    """The simulated world's side: one step of ``dt`` simulated seconds per call."""
-
-    @property
-    def dt(self) -> float: ...
+    """The simulated world's side: one step of ``sim.time_step_s`` per call."""
 
     def step(self) -> float: ...
 

@@ -63,10 +63,6 @@ class LockstepRig:
         world, clock and loop the ``sim:`` camera renders from (it hooks itself on last)."""
         return {"rig": self, "clock": self.clock, "world": self.world, "loop": self.loop}
 
-    @property
-    def dt(self) -> float:
-        return self.loop.dt
-
     def step(self) -> float:
         """One world step and every device's tick; returns the new simulated time."""
         return self.loop.step()
