@@ -27,10 +27,15 @@ when a tile of a frame at least ``truth_gap_s`` earlier saw nearly the same
 AUC) over the frames perceived with a familiarity memory.
 
 Seeded error model (``sim.oracle``): a texture-less wall tile (pixel std below
-``textureless_std``, mostly wall) is reported navigable with probability
-``false_navigable_prob`` (CLIP's failure on blank walls, paper's limitations); a
-frame misses a visible target with probability ``missed_target_prob``; every
-score gets Gaussian noise ``score_noise_std``. Results carry ``source="oracle"``
+``textureless_std``, mostly wall) is reported navigable, at a score in [0.3, 0.8),
+when the patch of wall it shows is one of the ``false_navigable_prob`` share that
+CLIP gets wrong (CLIP's failure on blank walls, paper's limitations). The patch is
+the ``descriptor_cell_m`` map cell most of the tile's wall pixels land on, and the
+draw is a seeded hash of it, so the same wall is misjudged in every frame that
+shows it, as CLIP misjudges the same view every time (drawn per frame, it flickered
+between -1 and +0.7 at 10 Hz and the mixer lunged at each flicker: 6 kill-switch
+halts per 10 m on the paper's scene). A frame misses a visible target with
+probability ``missed_target_prob``; every score gets Gaussian noise ``score_noise_std``. Results carry ``source="oracle"``
 and every log line of this module says "oracle".
 """
 
@@ -130,6 +135,7 @@ class Oracle:
         self.rng = np.random.default_rng([base, _ERROR_STREAM])
         feat = np.random.default_rng([base, _DESCRIPTOR_STREAM])
         self._salt = feat.integers(0, 2**63, size=_HASHES + 1, dtype=np.uint64)
+        self._error_salt = self.rng.integers(0, 2**63, dtype=np.uint64)
         self.cells = CellGrid(self.world.grid, self.settings.descriptor_cell_m)
         self.seen = SeenViews(
             CellGrid(self.world.grid, self.settings.truth_cell_m),
@@ -302,10 +308,10 @@ class Oracle:
         """
         view = self.view_of(frame)
         truth = self.truth(view)
-        nav, tgt = self._errors(truth)
+        points = self.points(view)
+        nav, tgt = self._errors(truth, points)
         grid = (self.rows, self.cols)
         if familiarity is not None:
-            points = self.points(view)
             emb = Embedded(
                 self.descriptors(view, points),
                 truth.std.astype(np.float32),
@@ -328,21 +334,38 @@ class Oracle:
             source="oracle",
         )
 
-    def _errors(self, truth: TileTruth) -> tuple[np.ndarray, np.ndarray]:
-        """Apply the seeded error model; draws the same amount of randomness every frame."""
+    def _wall_patches(self, points: ViewPoints) -> np.ndarray:
+        """Per tile, a uniform [0, 1) draw keyed by the wall cell most of its pixels show.
+
+        -1 where the tile shows no wall. Ties between cells go to the smaller key.
+        """
+        walls = np.isin(points.seg, self.world.scene.ids("wall"))
+        keys = self.cells.flat(points.x, points.y).astype(np.uint64)
+        out = np.full(len(points.tiles), -1.0)
+        for i, idx in enumerate(points.tiles):
+            cells = keys[idx[walls[idx]]]
+            if cells.size:
+                unique, counts = np.unique(cells, return_counts=True)
+                key = unique[int(np.argmax(counts))]
+                out[i] = float(_mix(np.asarray([key ^ self._salt[0]]) ^ self._error_salt)[0]) / 2.0**64
+        return out
+
+    def _errors(self, truth: TileTruth, points: ViewPoints) -> tuple[np.ndarray, np.ndarray]:
+        """Apply the seeded error model; the per-frame draws are the same amount every frame."""
         s = self.settings
         n = truth.navigability.size
-        u_false = self.rng.uniform(size=n)
-        false_value = self.rng.uniform(0.3, 0.8, size=n)
         u_miss = self.rng.uniform()
         noise = self.rng.standard_normal((2, n)) * s.score_noise_std
         nav = truth.navigability.copy()
         tgt = truth.target.copy()
         blank_wall = (truth.std < s.textureless_std) & (truth.wall_fraction > 0.5)
-        flip = blank_wall & (u_false < s.false_navigable_prob)
-        if flip.any():
-            nav[flip] = false_value[flip]
-            self.stats["false_navigable_tiles"] += int(flip.sum())
+        if blank_wall.any() and s.false_navigable_prob > 0:
+            patch = self._wall_patches(points)
+            flip = blank_wall & (patch >= 0) & (patch < s.false_navigable_prob)
+            if flip.any():
+                # the draw below the probability, rescaled, sets the wrong score: [0.3, 0.8)
+                nav[flip] = 0.3 + 0.5 * patch[flip] / s.false_navigable_prob
+                self.stats["false_navigable_tiles"] += int(flip.sum())
         if (tgt > 0).any() and u_miss < s.missed_target_prob:
             tgt[:] = TARGET_UNSEEN
             self.stats["missed_target_frames"] += 1

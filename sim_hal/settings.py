@@ -25,10 +25,13 @@ class OracleSettings(Section):
     score_noise_std: Annotated[float, Field(ge=0, le=1)] = 0.05
     descriptor_dim: Annotated[int, Field(ge=8, le=4096)] = 512
     descriptor_cell_m: Annotated[float, Field(gt=0, le=5)] = 0.5
-    descriptor_stride_px: Annotated[int, Field(ge=1, le=64)] = 4
+    descriptor_stride_px: Annotated[int, Field(ge=1, le=64)] = 1
     truth_cell_m: Annotated[float, Field(gt=0, le=5)] = 0.5
     truth_gap_s: NonNegative = 3.0
     truth_min_cosine: Annotated[float, Field(gt=0, le=1)] = 0.85
+    render_width: Annotated[int, Field(ge=32, le=4096)] = 160
+    render_height: Annotated[int, Field(ge=32, le=4096)] = 120
+    render_backend: Literal["auto", "egl", "tiny"] = "tiny"
 
     @model_validator(mode="after")
     def _ordered(self) -> OracleSettings:

@@ -4,8 +4,10 @@ Each frame seen during the turn is binned by the heading each tile column looked
 at (the heading at the frame's capture time, interpolated from the FC heading
 history, so a frame that arrives late is still placed where it was taken). The
 binned scores are smoothed with a circular Gaussian, headings away from the trap
-heading earn the deviation reward ``k``, and target sightings rank first: the
-result is the candidate list C0, C1, ... of the paper's look-around figures.
+heading earn the deviation reward ``k``, headings back over the rover's own trail
+lose ``trail.weight`` times the share of their ray over it (:mod:`statemachine.trail`),
+and target sightings rank first: the result is the candidate list C0, C1, ... of the
+paper's look-around figures.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from hal.types import wrap_angle
 from statemachine.angles import column_bearings, difference, row_weights
 from statemachine.settings import LookAround as LookAroundSettings
 from statemachine.ties import SCORE_TOLERANCE, nearest, ranked
+from statemachine.trail import Trail
 
 FULL_TURN = 2.0 * math.pi
 MIN_SUPPORT = 0.1  # least smoothed weight of seen bins for a smoothed value to count
@@ -47,7 +50,8 @@ class LookAroundResult:
     bin_centres: np.ndarray  # rad, [0, 2 pi)
     raw: np.ndarray  # mean heading score per bin; nan where no tile looked
     smoothed: np.ndarray  # circular Gaussian of raw (normalised convolution)
-    score: np.ndarray  # smoothed + deviation reward
+    score: np.ndarray  # smoothed + deviation reward - trail penalty
+    visited: np.ndarray  # share of each bin's ray over the trail, [0, 1]
     target: np.ndarray  # best target score per bin; nan where no tile looked
     candidates: tuple[Candidate, ...]
     turned: float  # rad actually turned
@@ -106,8 +110,11 @@ def rank(
     detect_threshold: float,
     *,
     heading: float = 0.0,
+    penalty: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, tuple[Candidate, ...]]:
     """Smooth, reward and rank the binned scores; returns (smoothed, score, candidates).
+
+    ``penalty`` (per bin, e.g. the trail's) is subtracted after smoothing.
 
     ``heading`` is the rover's heading now: of candidates that score alike (within
     SCORE_TOLERANCE) the smallest turn from it ranks first, so a featureless scan
@@ -128,6 +135,8 @@ def rank(
         away = np.abs([difference(c, trap_heading) for c in centres])
         reward = settings.deviation_reward * away / math.pi
     score = smoothed + reward
+    if penalty is not None:
+        score = score - penalty
 
     separation = math.radians(settings.min_separation_deg)
     distance = round(separation / width)
@@ -157,8 +166,10 @@ class LookAroundScan:
         hfov_rad: float,
         row_decay: float,
         detect_threshold: float,
+        trail: Trail | None = None,
     ) -> None:
         self.settings = settings
+        self.trail = trail
         self.hfov = hfov_rad
         self.row_decay = row_decay
         self.detect_threshold = detect_threshold
@@ -239,18 +250,28 @@ class LookAroundScan:
         raw = np.full(self.bins, np.nan)
         np.divide(self._sum, self._count, out=raw, where=seen)
         target = np.where(seen, self._target, np.nan)
+        centres = (np.arange(self.bins) + 0.5) * (FULL_TURN / self.bins)
+        visited = np.zeros(self.bins) if self.trail is None else self.trail.visited(centres)
+        weight = 0.0 if self.trail is None else self.trail.settings.weight
         smoothed, score, candidates = rank(
-            raw, target, self.settings, self.trap_heading, self.detect_threshold, heading=heading
+            raw,
+            target,
+            self.settings,
+            self.trap_heading,
+            self.detect_threshold,
+            heading=heading,
+            penalty=weight * visited,
         )
         return LookAroundResult(
             started=self.started,
             finished=now,
             start_heading=self.start_heading,
             trap_heading=self.trap_heading,
-            bin_centres=(np.arange(self.bins) + 0.5) * (FULL_TURN / self.bins),
+            bin_centres=centres,
             raw=raw,
             smoothed=smoothed,
             score=score,
+            visited=visited,
             target=target,
             candidates=candidates,
             turned=self.turned,

@@ -34,6 +34,7 @@ from statemachine.backup import BackUp
 from statemachine.heading import HeadingHold
 from statemachine.limiter import CommandLimiter
 from statemachine.look_around import LookAroundResult, LookAroundScan
+from statemachine.trail import Trail
 from statemachine.machine import MissionMachine, Refusal, TransitionRecord
 from statemachine.mixer import MotionMixer
 from statemachine.modes import (
@@ -93,7 +94,10 @@ class Mission:
         self.mixer = MotionMixer(config.mixer, config.geometry, config.mixer.speed_fraction * top)
         self.trap = TrapDetector(config.trap)
         self.backup = BackUp(config.trap)
-        self.scan = LookAroundScan(la, hfov, config.mixer.row_decay, tl.detect_threshold)
+        self.trail = Trail(config.trail)
+        self.scan = LookAroundScan(
+            la, hfov, config.mixer.row_decay, tl.detect_threshold, self.trail
+        )
         self.lock = TargetLockBehaviour(tl, hfov, tl.approach_speed_fraction * top)
         self.sighting = TargetSighting(tl.detect_threshold, tl.detect_frames)
         self.heading_hold = HeadingHold(math.radians(la.heading_tolerance_deg), la.heading_gain)
@@ -246,6 +250,8 @@ class Mission:
             if self._start_distance is None and self._started_at is not None:
                 self._start_distance = pose.distance
             self._heading, self._heading_stamp = pose.yaw, pose.stamp
+            if self._started_at is not None:
+                self.trail.add(pose.x, pose.y)
         if attitude is not None:
             problem = attitude_problem(attitude)
             if problem:
@@ -381,6 +387,7 @@ class Mission:
         self._start_distance = self._distance
         self.outcome = None
         self.look_arounds.clear()
+        self.trail.reset()
         self._halted.forget()
         self._trapped.forget()
         self.sighting.hold_off(-math.inf)  # no hold from the last mission's traps

@@ -33,7 +33,7 @@ class Mixer(Section):
     yaw_gain: Positive = 1.5
     centering_gain: NonNegative = 0.5
     speed_fraction: Fraction = 0.5
-    min_navigability: Annotated[float, Field(ge=-1, lt=1)] = 0.0
+    min_navigability: Annotated[float, Field(ge=-1, lt=1)] = -0.6
     stale_perception_s: Positive = 1.5
 
 
@@ -65,6 +65,25 @@ class LookAround(Section):
         bins = 360.0 / self.bin_deg
         if abs(bins - round(bins)) > 1e-9:
             raise ValueError(f"bin_deg {self.bin_deg} must divide 360 evenly")
+        return self
+
+
+class Trail(Section):
+    """Where the rover drove, against which a look-around weighs each heading (trail.py)."""
+
+    spacing_m: Positive = 0.1
+    radius_m: Positive = 0.5
+    step_m: Positive = 0.25
+    reach_m: Positive = 3.0
+    weight: NonNegative = 1.0
+
+    @model_validator(mode="after")
+    def _reach(self) -> Trail:
+        if self.reach_m < self.radius_m + self.step_m:
+            raise ValueError(
+                f"reach_m {self.reach_m} must be at least radius_m + step_m "
+                f"({self.radius_m + self.step_m})"
+            )
         return self
 
 
@@ -119,6 +138,8 @@ class MissionConfig(Protocol):
     def trap(self) -> Trap: ...
     @property
     def look_around(self) -> LookAround: ...
+    @property
+    def trail(self) -> Trail: ...
     @property
     def target_lock(self) -> TargetLock: ...
     @property

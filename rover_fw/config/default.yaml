@@ -155,7 +155,7 @@ mixer:
   yaw_gain: 1.5                         # yaw rate (rad/s) per radian of steering bearing
   centering_gain: 0.5                   # sideways (omni) or yaw (differential) pull toward the freer side
   speed_fraction: 0.5                   # cruise speed as a fraction of throttle_cap x max rim speed
-  min_navigability: 0.0                 # forward speed is zero at or below this navigability of the chosen way
+  min_navigability: -0.6                # forward speed is zero at or below this navigability of the chosen way (oracle: an obstacle ~1.1 m ahead)
   stale_perception_s: 1.5               # no perception newer than this -> navigate and target lock stop
 
 trap:
@@ -179,6 +179,14 @@ look_around:
   timeout_s: 30.0                       # the turn ends (with what it saw) after this long
   heading_tolerance_deg: 8.0            # navigate turns to the chosen heading until within this
   heading_gain: 2.0                     # yaw rate (rad/s) per radian of heading error while turning to it
+
+trail:
+  # Where the rover drove (odometry); a look-around ranks headings back over it lower (docs/decision.md)
+  spacing_m: 0.1                        # a trail point per this much travel
+  radius_m: 0.5                         # a point of a heading's ray this close to the trail counts as driven
+  step_m: 0.25                          # the ray is sampled every this far, from radius_m + step_m ...
+  reach_m: 3.0                          # ... to this far from the rover
+  weight: 1.0                           # heading score -= weight x share of its ray over the trail (0: off)
 
 target_lock:
   detect_threshold: 0.2                 # a frame sees the target when any tile's target score reaches this
@@ -231,10 +239,13 @@ sim:                                    # the simulated world behind the sim dev
     score_noise_std: 0.05               # Gaussian noise added to every score (then clipped to [-1, 1])
     descriptor_dim: 512                 # length of the unit place descriptors given to the familiarity middleware
     descriptor_cell_m: 0.5              # descriptor = hashed histogram of (map cell of about this size, segment id) of the tile's pixels
-    descriptor_stride_px: 4             # every this-th pixel (rows and columns) goes into the descriptors and the truth
+    descriptor_stride_px: 1             # every this-th pixel (rows and columns) of the render goes into the descriptors and the truth
     truth_cell_m: 0.5                   # ground truth for the familiarity AUC: the map cells (about this size) a tile saw;
     truth_gap_s: 3.0                    # ... a tile looks at a seen place when a tile at least this much earlier (familiarity.settle_s)
     truth_min_cosine: 0.85              # ... saw nearly the same cells: histogram cosine at least this
+    render_width: 160                   # the sim camera renders this small when the oracle perceives (its tile scores
+    render_height: 120                  # ... are fractions: 640 x 480 gives the same within 0.01, docs/sim.md)
+    render_backend: tiny                # renderer for oracle missions: TinyRenderer costs 38 ms a frame at 160 x 120 here, EGL (llvmpipe) 77 ms
 
 gcs:
   # Ground-station link: the rover as a MAVLink 2 ground rover (MAVProxy, QGroundControl); docs/gcs.md

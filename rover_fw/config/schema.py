@@ -22,7 +22,15 @@ from hal.settings import (
 )
 from rover_fw.config.gcs_endpoint import parse_endpoint
 from sim_hal.settings import SimSettings
-from statemachine.settings import Ablation, Limits, LookAround, Mixer, TargetLock, Trap
+from statemachine.settings import (
+    Ablation,
+    Limits,
+    LookAround,
+    Mixer,
+    TargetLock,
+    Trail,
+    Trap,
+)
 
 
 def _device(kind: str) -> AfterValidator:
@@ -227,6 +235,7 @@ class RoverConfig(SimSettings):
     mixer: Mixer = Mixer()
     trap: Trap = Trap()
     look_around: LookAround = LookAround()
+    trail: Trail = Trail()
     target_lock: TargetLock = TargetLock()
     ablation: Ablation = Ablation()
     gcs: Gcs = Gcs()

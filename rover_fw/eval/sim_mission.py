@@ -26,6 +26,24 @@ class SimSetupError(RuntimeError):
     """The simulation cannot be built (bad map, unknown place, start inside a wall)."""
 
 
+def oracle_camera(config: RoverConfig) -> RoverConfig:
+    """``config`` with the sim camera at the oracle's render size and backend.
+
+    The oracle's tile scores are pixel fractions and percentiles, the same at 160 x 120
+    as at 640 x 480 within 0.01 (docs/sim.md), and a render is most of an oracle
+    mission's wall time.
+    """
+    o = config.sim.oracle
+    return config.model_copy(
+        update={
+            "camera": config.camera.model_copy(
+                update={"width": o.render_width, "height": o.render_height}
+            ),
+            "sim": config.sim.model_copy(update={"render_backend": o.render_backend}),
+        }
+    )
+
+
 def run_sim_mission(
     config: RoverConfig,
     map_path: str | Path,
@@ -41,11 +59,13 @@ def run_sim_mission(
 
     ``sim.mode`` picks the wire-level rig (real drivers, threads) or the lockstep one.
     Perception follows ``pipeline.perception``: CLIP where weights exist, else the oracle
-    (labelled). The summary gets the simulation's ground truth: contacts, the target's
+    (labelled, on :func:`oracle_camera`'s render). The summary gets the simulation's ground truth: contacts, the target's
     position and the final distance to it. Raises :class:`SimSetupError` when the rig
     cannot be built and ``PerceptionUnavailableError`` when CLIP is required but absent.
     """
     choice = try_clip(config, target)  # before the renderer starts (see try_clip)
+    if choice.source is None:  # the oracle will perceive: it needs only a small render
+        config = oracle_camera(config)
     lockstep = config.sim.mode == "lockstep"
     try:
         rig: SimRig | LockstepRig = (LockstepRig if lockstep else SimRig)(

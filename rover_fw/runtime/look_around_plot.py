@@ -2,7 +2,7 @@
 
 Bars: the binned heading score, outward (blue) where navigable, inward (red)
 where not, from a reference circle at score 0. Lines: the Gaussian-smoothed
-score and the score with the deviation reward. Dashed rays: candidates C0, C1,
+score and the score with the deviation reward and the trail penalty. Dashed rays: candidates C0, C1,
 ... (C0 first); stars: target sightings; the grey ray: the trap heading.
 Drawing takes a few hundred ms: call it off the control thread.
 """
@@ -64,15 +64,16 @@ def _draw(ax: plt.Axes, r: LookAroundResult) -> None:
         lw=1.2,
         label="Gaussian-smoothed",
     )
-    if r.trap_heading is not None:
+    if r.trap_heading is not None or r.visited.any():
         ax.plot(
             closed,
             BASE + np.append(r.score, r.score[0]),
             color="tab:purple",
             lw=1.0,
             ls=":",
-            label="with deviation reward",
+            label="with deviation reward and trail penalty",
         )
+    if r.trap_heading is not None:
         ax.plot(
             [r.trap_heading, r.trap_heading],
             [0, BASE * 2],

@@ -38,7 +38,8 @@ def mixer(geometry: Geometry = OMNI, **settings: float) -> MotionMixer:
 
 def test_uniform_free_floor_drives_straight_ahead() -> None:
     cmd = mixer().mix(grid([0.6, 0.6, 0.6]), stamp=2.0)
-    assert cmd.vx == pytest.approx(0.6)  # cruise x navigability of the chosen way
+    # cruise x (g - n_min) / (1 - n_min), g = 0.6 the chosen way, n_min = -0.6 by default
+    assert cmd.vx == pytest.approx(0.75)
     assert cmd.vy == pytest.approx(0.0, abs=1e-12)
     assert cmd.yaw_rate == pytest.approx(0.0, abs=1e-12)
     assert cmd.stamp == 2.0 and cmd.source_stamp == 1.0
@@ -92,7 +93,7 @@ def test_differential_is_two_dof_and_centres_by_turning() -> None:
 
 
 def test_dead_end_stops_forward_motion() -> None:
-    cmd = mixer().mix(grid([-0.6, -0.4, -0.7]), 0.0)
+    cmd = mixer().mix(grid([-0.7, -0.6, -0.8]), 0.0)
     assert cmd.vx == 0.0 and cmd.vy == 0.0
 
 

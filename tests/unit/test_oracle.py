@@ -87,6 +87,43 @@ def test_textureless_walls_fool_the_oracle_when_configured() -> None:
         assert oracle.stats["false_navigable_tiles"] == 6
 
 
+def test_the_small_render_scores_like_the_full_one(
+    exact: tuple[World, SimCamera, Oracle],
+) -> None:
+    """Oracle missions render at sim.oracle.render_width x render_height (160 x 120)."""
+    world, _, _ = exact
+    world.set_robot_pose(-3.0, 0.5, 0.2)
+    world.place_target((-1.2, 0.3))
+    truths = []
+    for width, height in ((640, 480), (160, 120)):
+        camera = SimCamera(world, SimClock(), width=width, height=height)
+        oracle = Oracle(camera)
+        truths.append(oracle.truth(oracle.view_of(camera.capture())))
+    full, small = truths
+    assert (full.target_fraction > 0).any()
+    assert np.allclose(small.target_fraction, full.target_fraction, atol=0.005)
+    assert np.allclose(small.navigability, full.navigability, atol=0.05)
+    assert np.allclose(small.std, full.std, atol=3.0)
+
+
+def test_a_blank_wall_is_misjudged_the_same_way_in_every_frame() -> None:
+    """The error belongs to the patch of wall, not the frame (CLIP sees the same view alike)."""
+    config = load_config_text(
+        EXACT.replace("false_navigable_prob: 0.0", "false_navigable_prob: 0.5")
+        + "    textureless_std: 255.0\n"
+    )
+    with hall(config) as world:
+        camera = SimCamera(world, SimClock(), width=96, height=72)
+        oracle = Oracle(camera)
+        flips = set()
+        for y in np.linspace(-2.0, 2.0, 9):  # along the wall: other patches, other draws
+            world.set_robot_pose(3.0 - 0.35, float(y), 0.0)
+            frames = [oracle.perceive(camera.capture()).navigability for _ in range(4)]
+            assert all(np.array_equal(frames[0], f) for f in frames[1:])
+            flips.add(tuple((frames[0] > 0).ravel()))
+        assert len(flips) > 1  # some patches are misjudged, others not
+
+
 def test_missed_targets_when_configured() -> None:
     config = load_config_text(EXACT.replace("missed_target_prob: 0.0", "missed_target_prob: 1.0"))
     with hall(config) as world:

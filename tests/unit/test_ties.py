@@ -157,7 +157,7 @@ def test_mixer_drives_straight_on_a_noisy_flat_grid(
     assert trace is not None and trace.bearing == 0.0  # tied columns weigh exactly the same
     assert np.all(trace.weights == trace.weights[0])
     assert abs(cmd.yaw_rate) <= 1e-6 and abs(cmd.vy) <= 1e-6
-    assert cmd.vx == pytest.approx(0.6, abs=1e-6)
+    assert cmd.vx == pytest.approx(0.75, abs=1e-6)  # g = 0.6: (0.6 + 0.6) / 1.6
 
 
 def test_mixer_exactly_flat_grid_gives_exactly_zero() -> None:

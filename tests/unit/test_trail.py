@@ -1,0 +1,75 @@
+"""The trail: headings back over the rover's own path rank below new ones."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from statemachine.look_around import LookAroundScan
+from statemachine.settings import LookAround, Trail as TrailSettings
+from statemachine.trail import Trail
+
+EAST, NORTH, WEST, SOUTH = 0.0, math.pi / 2, math.pi, -math.pi / 2
+
+
+def drive(trail: Trail, points: list[tuple[float, float]], step: float = 0.05) -> None:
+    """Feed positions every ``step`` m along the polyline ``points``."""
+    for (x0, y0), (x1, y1) in zip(points, points[1:], strict=False):
+        n = max(1, round(math.hypot(x1 - x0, y1 - y0) / step))
+        for k in range(n + 1):
+            trail.add(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n)
+
+
+def test_no_trail_no_penalty() -> None:
+    trail = Trail(TrailSettings())
+    assert trail.visited(np.array([EAST, WEST])).tolist() == [0.0, 0.0]
+    trail.add(0.0, 0.0)
+    assert trail.visited(np.array([EAST, WEST])).tolist() == [0.0, 0.0]
+
+
+def test_the_way_back_is_driven_and_the_ways_on_are_not() -> None:
+    trail = Trail(TrailSettings())
+    drive(trail, [(-4.0, 0.0), (0.0, 0.0)])  # came from the west
+    visited = trail.visited(np.array([EAST, NORTH, WEST, SOUTH]))
+    assert visited[2] == 1.0  # every sample of the way back lies on the path
+    assert visited[0] == 0.0 and visited[1] == 0.0 and visited[3] == 0.0
+
+
+def test_a_heading_crossing_an_old_path_is_partly_driven() -> None:
+    trail = Trail(TrailSettings())
+    drive(trail, [(-1.0, 2.0), (1.0, 2.0), (1.0, 0.0), (0.0, 0.0)])
+    share = trail.visited(np.array([NORTH]))[0]
+    assert 0.0 < share < 1.0  # the ray north crosses the old east-west leg at y = 2
+
+
+def test_points_are_spaced_and_the_reset_forgets_them() -> None:
+    trail = Trail(TrailSettings(spacing_m=0.5))
+    drive(trail, [(0.0, 0.0), (2.0, 0.0)], step=0.01)
+    assert len(trail) == 5  # 0, 0.5, 1.0, 1.5, 2.0
+    trail.reset()
+    assert len(trail) == 0 and trail.position is None
+
+
+def test_reach_must_cover_one_sample() -> None:
+    with pytest.raises(ValueError, match="reach_m"):
+        TrailSettings(radius_m=1.0, step_m=0.5, reach_m=1.2)
+
+
+def test_look_around_turns_away_from_the_way_it_came() -> None:
+    """The same open, familiar circle all round: only the trail says where is new."""
+    trail = Trail(TrailSettings())
+    drive(trail, [(-4.0, 0.0), (0.0, 0.0)])
+    scan = LookAroundScan(LookAround(), math.radians(90.0), 0.7, 0.2, trail)
+    scan.begin(0.0, WEST)
+    bins = scan.bins
+    scan._sum[:] = 0.4  # every heading equally navigable and familiar
+    scan._count[:] = 1
+    result = scan.result(10.0, heading=WEST)
+    best = result.best
+    assert best is not None
+    assert abs(math.remainder(best.heading - WEST, 2 * math.pi)) > math.radians(60)
+    west_bin = int(bins / 2)
+    assert result.visited[west_bin] == 1.0
+    assert result.score[west_bin] == pytest.approx(0.4 - 1.0)
