@@ -35,8 +35,9 @@ draw is a seeded hash of it, so the same wall is misjudged in every frame that
 shows it, as CLIP misjudges the same view every time (drawn per frame, it flickered
 between -1 and +0.7 at 10 Hz and the mixer lunged at each flicker: 6 kill-switch
 halts per 10 m on the paper's scene). A frame misses a visible target with
-probability ``missed_target_prob``; every score gets Gaussian noise ``score_noise_std``. Results carry ``source="oracle"``
-and every log line of this module says "oracle".
+probability ``missed_target_prob``; every score gets Gaussian noise
+``score_noise_std``. Results carry ``source="oracle"`` and every log line of this
+module says "oracle".
 """
 
 from __future__ import annotations
@@ -347,7 +348,8 @@ class Oracle:
             if cells.size:
                 unique, counts = np.unique(cells, return_counts=True)
                 key = unique[int(np.argmax(counts))]
-                out[i] = float(_mix(np.asarray([key ^ self._salt[0]]) ^ self._error_salt)[0]) / 2.0**64
+                draw = _mix(np.asarray([key ^ self._salt[0]]) ^ self._error_salt)
+                out[i] = float(draw[0]) / 2.0**64
         return out
 
     def _errors(self, truth: TileTruth, points: ViewPoints) -> tuple[np.ndarray, np.ndarray]:

@@ -34,7 +34,6 @@ from statemachine.backup import BackUp
 from statemachine.heading import HeadingHold
 from statemachine.limiter import CommandLimiter
 from statemachine.look_around import LookAroundResult, LookAroundScan
-from statemachine.trail import Trail
 from statemachine.machine import MissionMachine, Refusal, TransitionRecord
 from statemachine.mixer import MotionMixer
 from statemachine.modes import (
@@ -66,6 +65,7 @@ from statemachine.table import (
     TRAPPED,
 )
 from statemachine.target_lock import TargetLockBehaviour, TargetSighting
+from statemachine.trail import Trail
 from statemachine.trap import TrapDetector
 from statemachine.validate import attitude_problem, perception_problem, pose_problem
 

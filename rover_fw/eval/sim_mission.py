@@ -59,9 +59,10 @@ def run_sim_mission(
 
     ``sim.mode`` picks the wire-level rig (real drivers, threads) or the lockstep one.
     Perception follows ``pipeline.perception``: CLIP where weights exist, else the oracle
-    (labelled, on :func:`oracle_camera`'s render). The summary gets the simulation's ground truth: contacts, the target's
-    position and the final distance to it. Raises :class:`SimSetupError` when the rig
-    cannot be built and ``PerceptionUnavailableError`` when CLIP is required but absent.
+    (labelled, on :func:`oracle_camera`'s render). The summary gets the simulation's
+    ground truth: contacts, the target's position and the final distance to it. Raises
+    :class:`SimSetupError` when the rig cannot be built and
+    ``PerceptionUnavailableError`` when CLIP is required but absent.
     """
     choice = try_clip(config, target)  # before the renderer starts (see try_clip)
     if choice.source is None:  # the oracle will perceive: it needs only a small render

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
 from statemachine.look_around import LookAroundScan
-from statemachine.settings import LookAround, Trail as TrailSettings
+from statemachine.settings import LookAround
+from statemachine.settings import Trail as TrailSettings
 from statemachine.trail import Trail
 
 EAST, NORTH, WEST, SOUTH = 0.0, math.pi / 2, math.pi, -math.pi / 2
@@ -16,7 +18,7 @@ EAST, NORTH, WEST, SOUTH = 0.0, math.pi / 2, math.pi, -math.pi / 2
 
 def drive(trail: Trail, points: list[tuple[float, float]], step: float = 0.05) -> None:
     """Feed positions every ``step`` m along the polyline ``points``."""
-    for (x0, y0), (x1, y1) in zip(points, points[1:], strict=False):
+    for (x0, y0), (x1, y1) in itertools.pairwise(points):
         n = max(1, round(math.hypot(x1 - x0, y1 - y0) / step))
         for k in range(n + 1):
             trail.add(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n)
