@@ -115,6 +115,7 @@ class Mission:
             turn_timeout_s=la.timeout_s,
             sighting=self.sighting,
             trap=self.trap,
+            trail=self.trail,
             fire=fire,
         )
         self._manual = ManualMode(config.supervisor.command_timeout_s)

@@ -53,10 +53,13 @@ class MotionMixer:
             low_std = np.zeros_like(p.std, dtype=float)
         return p.navigability - s.familiarity_weight * p.familiarity - s.std_penalty * low_std
 
-    def trace(self, p: Perception) -> MixerTrace:
+    def trace(self, p: Perception, penalty: np.ndarray | None = None) -> MixerTrace:
+        """The mix's intermediate values; ``penalty`` (per column) is taken off D_c."""
         s = self.settings
         w = row_weights(p.rows, s.row_decay)
         score = w @ self.tile_scores(p)
+        if penalty is not None:
+            score = score - penalty
         nav = w @ p.navigability
         weights, bearing = column_softmax(score, self.hfov, s.temperature)
         bearings = column_bearings(p.cols, self.hfov)
@@ -72,10 +75,14 @@ class MotionMixer:
             balance=balance,
         )
 
-    def mix(self, p: Perception, stamp: float) -> MotionCommand:
-        """The command for frame ``p``; the limiter still applies the throttle cap afterwards."""
+    def mix(self, p: Perception, stamp: float, penalty: np.ndarray | None = None) -> MotionCommand:
+        """The command for frame ``p``; the limiter still applies the throttle cap afterwards.
+
+        ``penalty`` per column (e.g. the trail's, :mod:`statemachine.trail`) steers away
+        from columns without slowing down: speed follows the chosen way's navigability.
+        """
         s = self.settings
-        t = self.trace(p)
+        t = self.trace(p, penalty)
         self.last_trace = t
         go = np.clip((t.navigability - s.min_navigability) / (1.0 - s.min_navigability), 0.0, 1.0)
         speed = self.cruise_speed * float(go) * max(math.cos(t.bearing), 0.0)

@@ -67,3 +67,9 @@ class Trail:
         samples = np.stack([x.ravel(), y.ravel()], axis=1)
         near, _ = self._tree.query(samples, distance_upper_bound=s.radius_m)
         return np.isfinite(near).reshape(x.shape).mean(axis=1)
+
+    def penalty(self, heading: float | None, bearings: np.ndarray) -> np.ndarray | None:
+        """``weight`` x the visited share of each bearing from ``heading``; None when unknown."""
+        if heading is None or self.settings.weight == 0:
+            return None
+        return self.settings.weight * self.visited(heading + np.asarray(bearings, dtype=float))

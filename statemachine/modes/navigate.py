@@ -1,5 +1,9 @@
 """Navigate: turn to the heading the look-around chose, then drive on the motion mixer.
 
+The mixer's column scores lose the trail penalty (:mod:`statemachine.trail`), so once
+turned the rover does not steer back onto the track it came by: without it, the
+mixer followed the most open way, which in an open hall is the way back.
+
 Leaves by ``spot`` (a confirmed sighting) or ``trap`` (no progress). Between frames it
 holds the last mix, and stops once no valid frame arrived for
 ``mixer.stale_perception_s``.
@@ -8,10 +12,12 @@ holds the last mix, and stops once no valid frame arrived for
 from __future__ import annotations
 
 from hal.types import MotionCommand
+from statemachine.angles import column_bearings
 from statemachine.heading import HeadingHold
 from statemachine.mixer import MotionMixer
 from statemachine.modes.base import Change, Fire, Mode, Tick
 from statemachine.target_lock import TargetSighting
+from statemachine.trail import Trail
 from statemachine.trap import TrapDetector
 
 
@@ -26,9 +32,11 @@ class NavigateMode(Mode):
         turn_timeout_s: float,
         sighting: TargetSighting,
         trap: TrapDetector,
+        trail: Trail,
         fire: Fire,
     ) -> None:
         self.mixer = mixer
+        self.trail = trail
         self.heading_hold = heading_hold
         self.turn_timeout_s = turn_timeout_s
         self.sighting = sighting
@@ -65,5 +73,6 @@ class NavigateMode(Mode):
         if not tick.fresh:
             return MotionCommand()
         if p is not None:
-            self._last_mix = self.mixer.mix(p, now)
+            penalty = self.trail.penalty(heading, column_bearings(p.cols, self.mixer.hfov))
+            self._last_mix = self.mixer.mix(p, now, penalty)
         return self._last_mix

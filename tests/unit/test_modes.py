@@ -34,6 +34,7 @@ from statemachine.modes import (
     TrappedMode,
 )
 from statemachine.settings import LookAround, Mixer, TargetLock, Trap
+from statemachine.settings import Trail as TrailSettings
 from statemachine.table import (
     DONE,
     FAILED,
@@ -46,6 +47,7 @@ from statemachine.table import (
     TRAPPED,
 )
 from statemachine.target_lock import TargetLockBehaviour, TargetSighting
+from statemachine.trail import Trail
 from statemachine.trap import TrapDetector
 
 HFOV = math.radians(90.0)
@@ -97,6 +99,7 @@ def navigate_mode(fire: Fired) -> NavigateMode:
         turn_timeout_s=la.timeout_s,
         sighting=sighting(),
         trap=TrapDetector(Trap()),
+        trail=Trail(TrailSettings()),
         fire=fire,
     )
 

@@ -8,8 +8,12 @@ import math
 import numpy as np
 import pytest
 
+from hal.perception import Perception
+from hal.settings import Geometry
+from statemachine.angles import column_bearings
 from statemachine.look_around import LookAroundScan
-from statemachine.settings import LookAround
+from statemachine.mixer import MotionMixer
+from statemachine.settings import LookAround, Mixer
 from statemachine.settings import Trail as TrailSettings
 from statemachine.trail import Trail
 
@@ -75,3 +79,21 @@ def test_look_around_turns_away_from_the_way_it_came() -> None:
     west_bin = int(bins / 2)
     assert result.visited[west_bin] == 1.0
     assert result.score[west_bin] == pytest.approx(0.4 - 1.0)
+
+
+def test_navigate_steers_off_its_own_track() -> None:
+    """Three equally open columns: the one pointing back along the trail loses the mix."""
+    trail = Trail(TrailSettings())
+    drive(trail, [(-1.0, 3.0), (-1.0, 0.0), (0.0, 0.0)])  # came down from the north-west
+    mixer = MotionMixer(Mixer(), Geometry(), 1.0)
+    shape = (2, 3)
+    p = Perception(
+        np.full(shape, 0.6), np.full(shape, -0.5), np.zeros(shape), np.full(shape, 50.0), 0.0
+    )
+    heading = math.radians(135.0)  # facing the way it came
+    plain = mixer.mix(p, 0.0)
+    steered = mixer.mix(p, 0.0, trail.penalty(heading, column_bearings(3, mixer.hfov)))
+    assert plain.yaw_rate == 0.0
+    assert steered.yaw_rate != 0.0  # turned off the old track
+    assert steered.vx > 0.0
+    assert trail.penalty(None, column_bearings(3, mixer.hfov)) is None
