@@ -5,7 +5,8 @@ at (the heading at the frame's capture time, interpolated from the FC heading
 history, so a frame that arrives late is still placed where it was taken). The
 binned scores are smoothed with a circular Gaussian, headings away from the trap
 heading earn the deviation reward ``k``, headings back over the rover's own trail
-lose ``trail.weight`` times the share of their ray over it (:mod:`statemachine.trail`),
+and past the spots where the kill-switch stopped it lose the trail penalty
+(:mod:`statemachine.trail`),
 and target sightings rank first: the result is the candidate list C0, C1, ... of the
 paper's look-around figures.
 """
@@ -51,7 +52,7 @@ class LookAroundResult:
     raw: np.ndarray  # mean heading score per bin; nan where no tile looked
     smoothed: np.ndarray  # circular Gaussian of raw (normalised convolution)
     score: np.ndarray  # smoothed + deviation reward - trail penalty
-    visited: np.ndarray  # share of each bin's ray over the trail, [0, 1]
+    penalty: np.ndarray  # the trail's penalty per bin (statemachine.trail)
     target: np.ndarray  # best target score per bin; nan where no tile looked
     candidates: tuple[Candidate, ...]
     turned: float  # rad actually turned
@@ -251,8 +252,7 @@ class LookAroundScan:
         np.divide(self._sum, self._count, out=raw, where=seen)
         target = np.where(seen, self._target, np.nan)
         centres = (np.arange(self.bins) + 0.5) * (FULL_TURN / self.bins)
-        visited = np.zeros(self.bins) if self.trail is None else self.trail.visited(centres)
-        weight = 0.0 if self.trail is None else self.trail.settings.weight
+        penalty = np.zeros(self.bins) if self.trail is None else self.trail.penalty(centres)
         smoothed, score, candidates = rank(
             raw,
             target,
@@ -260,7 +260,7 @@ class LookAroundScan:
             self.trap_heading,
             self.detect_threshold,
             heading=heading,
-            penalty=weight * visited,
+            penalty=penalty,
         )
         return LookAroundResult(
             started=self.started,
@@ -271,7 +271,7 @@ class LookAroundScan:
             raw=raw,
             smoothed=smoothed,
             score=score,
-            visited=visited,
+            penalty=penalty,
             target=target,
             candidates=candidates,
             turned=self.turned,

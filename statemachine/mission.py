@@ -300,6 +300,8 @@ class Mission:
             if state != HALTED and tick.halted:
                 if state in DRIVING:
                     self._trapped.note_blocked(tick.now, self.last_command)
+                    if tick.proximity and tick.heading is not None:
+                        self.trail.block(tick.heading, self.last_command.vx, self.last_command.vy)
                 self._machine.fire("halt", tick.now, "supervisor halt asserted", by=SUPERVISOR)
                 return MotionCommand()
         return self._modes[state].step(tick)

@@ -9,6 +9,12 @@ the question from odometry instead: for each heading, the share of its first
 ``reach_m`` (sampled every ``step_m`` beyond ``radius_m``) that passes within
 ``radius_m`` of a point already driven. Positions are the odometry frame's, whose yaw
 is the FC heading, so headings match the look-around's bins.
+
+It also keeps where the kill-switch stopped the rover (:meth:`Trail.block`: a mark
+``block_ahead_m`` along the blocked drive). A heading whose ray passes within
+``block_radius_m`` of a mark is blocked whatever the camera says: a blank wall that
+CLIP (and the oracle's error model) takes for open floor stays the same wall when
+the rover comes back, and the LiDAR, the last line of defence, stopped it there once.
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ MAX_POINTS = 20_000  # 2 km at the default spacing; the oldest are dropped beyon
 
 
 class Trail:
-    """Odometry positions every ``spacing_m`` of travel since the mission started."""
+    """Odometry positions every ``spacing_m`` of travel since the mission started, and the
+    marks where the kill-switch stopped the rover."""
 
     def __init__(self, settings: TrailSettings) -> None:
         self.settings = settings
@@ -32,11 +39,16 @@ class Trail:
 
     def reset(self) -> None:
         self._points: list[tuple[float, float]] = []
-        self._tree: cKDTree | None = None
+        self._marks: list[tuple[float, float]] = []
+        self._trees: dict[str, cKDTree] = {}  # built on demand, dropped when points change
         self.position: tuple[float, float] | None = None
 
     def __len__(self) -> int:
         return len(self._points)
+
+    @property
+    def marks(self) -> int:
+        return len(self._marks)
 
     def add(self, x: float, y: float) -> None:
         """The rover is at (x, y); a point is kept once it is ``spacing_m`` from the last."""
@@ -48,7 +60,37 @@ class Trail:
         self._points.append((x, y))
         if len(self._points) > MAX_POINTS:
             del self._points[0]
-        self._tree = None
+        self._trees.pop("points", None)
+
+    def block(self, yaw: float, vx: float, vy: float) -> None:
+        """The kill-switch stopped a drive along body (vx, vy) here: mark the spot ahead."""
+        if self.position is None or math.hypot(vx, vy) == 0:
+            return
+        way = yaw + math.atan2(vy, vx)
+        ahead = self.settings.block_ahead_m
+        x, y = self.position
+        self._marks.append((x + ahead * math.cos(way), y + ahead * math.sin(way)))
+        if len(self._marks) > MAX_POINTS:
+            del self._marks[0]
+        self._trees.pop("marks", None)
+
+    def _tree(self, which: str) -> cKDTree:
+        if which not in self._trees:
+            self._trees[which] = cKDTree(
+                np.asarray(self._points if which == "points" else self._marks)
+            )
+        return self._trees[which]
+
+    def _near(self, which: str, headings: np.ndarray, start: float, radius: float) -> np.ndarray:
+        """Per heading and ray sample (``start`` to ``reach_m``): within ``radius``?"""
+        s = self.settings
+        assert self.position is not None
+        ranges = np.arange(start, s.reach_m + s.step_m / 2, s.step_m)
+        x = self.position[0] + np.cos(headings)[:, None] * ranges[None, :]
+        y = self.position[1] + np.sin(headings)[:, None] * ranges[None, :]
+        samples = np.stack([x.ravel(), y.ravel()], axis=1)
+        near, _ = self._tree(which).query(samples, distance_upper_bound=radius)
+        return np.isfinite(near).reshape(x.shape)
 
     def visited(self, headings: np.ndarray) -> np.ndarray:
         """Per heading (rad, odometry frame) the share of its ray from here over the trail.
@@ -56,20 +98,22 @@ class Trail:
         Zeros before any position is known or while the trail is one point (the start).
         """
         headings = np.asarray(headings, dtype=float)
-        s = self.settings
         if self.position is None or len(self._points) < 2:
             return np.zeros(headings.shape)
-        if self._tree is None:
-            self._tree = cKDTree(np.asarray(self._points))
-        ranges = np.arange(s.radius_m + s.step_m, s.reach_m + s.step_m / 2, s.step_m)
-        x = self.position[0] + np.cos(headings)[:, None] * ranges[None, :]
-        y = self.position[1] + np.sin(headings)[:, None] * ranges[None, :]
-        samples = np.stack([x.ravel(), y.ravel()], axis=1)
-        near, _ = self._tree.query(samples, distance_upper_bound=s.radius_m)
-        return np.isfinite(near).reshape(x.shape).mean(axis=1)
+        s = self.settings
+        return self._near("points", headings, s.radius_m + s.step_m, s.radius_m).mean(axis=1)
 
-    def penalty(self, heading: float | None, bearings: np.ndarray) -> np.ndarray | None:
-        """``weight`` x the visited share of each bearing from ``heading``; None when unknown."""
-        if heading is None or self.settings.weight == 0:
-            return None
-        return self.settings.weight * self.visited(heading + np.asarray(bearings, dtype=float))
+    def blocked(self, headings: np.ndarray) -> np.ndarray:
+        """Per heading 1.0 where its ray passes within ``block_radius_m`` of a kill-switch mark."""
+        headings = np.asarray(headings, dtype=float)
+        if self.position is None or not self._marks:
+            return np.zeros(headings.shape)
+        s = self.settings
+        near = self._near("marks", headings, s.step_m, s.block_radius_m)
+        return near.any(axis=1).astype(float)
+
+    def penalty(self, headings: np.ndarray) -> np.ndarray:
+        """``weight`` x the visited share + ``block_weight`` x blocked, per heading."""
+        s = self.settings
+        headings = np.asarray(headings, dtype=float)
+        return s.weight * self.visited(headings) + s.block_weight * self.blocked(headings)

@@ -64,7 +64,7 @@ def _draw(ax: plt.Axes, r: LookAroundResult) -> None:
         lw=1.2,
         label="Gaussian-smoothed",
     )
-    if r.trap_heading is not None or r.visited.any():
+    if r.trap_heading is not None or r.penalty.any():
         ax.plot(
             closed,
             BASE + np.append(r.score, r.score[0]),

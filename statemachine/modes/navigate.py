@@ -73,6 +73,7 @@ class NavigateMode(Mode):
         if not tick.fresh:
             return MotionCommand()
         if p is not None:
-            penalty = self.trail.penalty(heading, column_bearings(p.cols, self.mixer.hfov))
+            bearings = column_bearings(p.cols, self.mixer.hfov)
+            penalty = None if heading is None else self.trail.penalty(heading + bearings)
             self._last_mix = self.mixer.mix(p, now, penalty)
         return self._last_mix

@@ -612,3 +612,19 @@ def test_a_hold_that_is_not_the_kill_switch_is_no_trap() -> None:
     pinned = MissionRig()  # the kill-switch for as long is a trap
     to_navigate(pinned)
     pinned.until(TRAPPED, halted=True, proximity=True)
+
+
+def test_a_kill_switch_halt_while_driving_marks_the_spot() -> None:
+    """Only the kill-switch marks the trail: another check's hold blocks no way."""
+    rig = MissionRig()
+    to_navigate(rig)
+    for _ in range(20):
+        rig.tick()
+    assert rig.mission.last_command.vx > 0
+    rig.tick(halted=True, proximity=False)
+    assert rig.mission.trail.marks == 0
+    rig.tick()
+    for _ in range(30):
+        rig.tick()
+    rig.tick(halted=True, proximity=True)
+    assert rig.state == HALTED and rig.mission.trail.marks == 1

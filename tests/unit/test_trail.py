@@ -77,7 +77,7 @@ def test_look_around_turns_away_from_the_way_it_came() -> None:
     assert best is not None
     assert abs(math.remainder(best.heading - WEST, 2 * math.pi)) > math.radians(60)
     west_bin = int(bins / 2)
-    assert result.visited[west_bin] == 1.0
+    assert result.penalty[west_bin] == 1.0
     assert result.score[west_bin] == pytest.approx(0.4 - 1.0)
 
 
@@ -92,8 +92,22 @@ def test_navigate_steers_off_its_own_track() -> None:
     )
     heading = math.radians(135.0)  # facing the way it came
     plain = mixer.mix(p, 0.0)
-    steered = mixer.mix(p, 0.0, trail.penalty(heading, column_bearings(3, mixer.hfov)))
+    steered = mixer.mix(p, 0.0, trail.penalty(heading + column_bearings(3, mixer.hfov)))
     assert plain.yaw_rate == 0.0
     assert steered.yaw_rate != 0.0  # turned off the old track
     assert steered.vx > 0.0
-    assert trail.penalty(None, column_bearings(3, mixer.hfov)) is None
+
+
+def test_a_kill_switch_stop_blocks_that_way_and_only_that_way() -> None:
+    trail = Trail(TrailSettings())
+    drive(trail, [(-2.0, 0.0), (0.0, 0.0)])
+    trail.block(EAST, 0.8, 0.0)  # stopped driving east: a mark 0.6 m east
+    assert trail.marks == 1
+    headings = np.radians([0.0, 15.0, 45.0, 90.0, -90.0])
+    assert trail.blocked(headings).tolist() == [1.0, 1.0, 0.0, 0.0, 0.0]
+    penalty = trail.penalty(headings)
+    assert penalty[0] == pytest.approx(1.0) and penalty[3] == 0.0
+    trail.block(EAST, 0.0, 0.0)  # a turn in place marks nothing
+    assert trail.marks == 1
+    trail.reset()
+    assert trail.marks == 0
