@@ -5,8 +5,8 @@ at (the heading at the frame's capture time, interpolated from the FC heading
 history, so a frame that arrives late is still placed where it was taken). The
 binned scores are smoothed with a circular Gaussian, headings away from the trap
 heading earn the deviation reward ``k``, headings back over the rover's own trail
-and past the spots where the kill-switch stopped it lose the trail penalty
-(:mod:`statemachine.trail`),
+and past the spots where the kill-switch stopped it lose part of their margin
+above a wall (the trail penalty, :mod:`statemachine.trail`),
 and target sightings rank first: the result is the candidate list C0, C1, ... of the
 paper's look-around figures.
 """
@@ -24,7 +24,7 @@ from hal.types import wrap_angle
 from statemachine.angles import column_bearings, difference, row_weights
 from statemachine.settings import LookAround as LookAroundSettings
 from statemachine.ties import SCORE_TOLERANCE, nearest, ranked
-from statemachine.trail import Trail
+from statemachine.trail import Trail, discount
 
 FULL_TURN = 2.0 * math.pi
 MIN_SUPPORT = 0.1  # least smoothed weight of seen bins for a smoothed value to count
@@ -115,7 +115,8 @@ def rank(
 ) -> tuple[np.ndarray, np.ndarray, tuple[Candidate, ...]]:
     """Smooth, reward and rank the binned scores; returns (smoothed, score, candidates).
 
-    ``penalty`` (per bin, e.g. the trail's) is subtracted after smoothing.
+    ``penalty`` (per bin, in [0, 1], the trail's) takes that share of each smoothed
+    score's margin above a wall's (navigability -1, familiar) off it.
 
     ``heading`` is the rover's heading now: of candidates that score alike (within
     SCORE_TOLERANCE) the smallest turn from it ranks first, so a featureless scan
@@ -135,9 +136,11 @@ def rank(
     if trap_heading is not None:
         away = np.abs([difference(c, trap_heading) for c in centres])
         reward = settings.deviation_reward * away / math.pi
-    score = smoothed + reward
     if penalty is not None:
-        score = score - penalty
+        smoothed_less = discount(smoothed, penalty, -1.0 - settings.familiarity_weight)
+    else:
+        smoothed_less = smoothed
+    score = smoothed_less + reward
 
     separation = math.radians(settings.min_separation_deg)
     distance = round(separation / width)

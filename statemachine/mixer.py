@@ -20,6 +20,7 @@ from hal.settings import Geometry
 from hal.types import MotionCommand
 from statemachine.angles import column_bearings, column_softmax, row_weights
 from statemachine.settings import Mixer
+from statemachine.trail import discount
 
 
 @dataclass(frozen=True)
@@ -54,12 +55,13 @@ class MotionMixer:
         return p.navigability - s.familiarity_weight * p.familiarity - s.std_penalty * low_std
 
     def trace(self, p: Perception, penalty: np.ndarray | None = None) -> MixerTrace:
-        """The mix's intermediate values; ``penalty`` (per column) is taken off D_c."""
+        """The mix's intermediate values; ``penalty`` (per column, in [0, 1]) takes that
+        share of D_c's margin above a wall's score (nav -1, familiar, no texture) off it."""
         s = self.settings
         w = row_weights(p.rows, s.row_decay)
         score = w @ self.tile_scores(p)
         if penalty is not None:
-            score = score - penalty
+            score = discount(score, penalty, -1.0 - s.familiarity_weight - s.std_penalty)
         nav = w @ p.navigability
         weights, bearing = column_softmax(score, self.hfov, s.temperature)
         bearings = column_bearings(p.cols, self.hfov)

@@ -7,7 +7,8 @@ rover round to the way it came: measured on the paper's own scene, a 63 m missio
 that drove 88 % of its path over its own track between two traps. The trail answers
 the question from odometry instead: for each heading, the share of its first
 ``reach_m`` (sampled every ``step_m`` beyond ``radius_m``) that passes within
-``radius_m`` of a point already driven. Positions are the odometry frame's, whose yaw
+``radius_m`` of a point already driven; that share times ``weight`` is the part of
+the heading's margin above a wall that it loses. Positions are the odometry frame's, whose yaw
 is the FC heading, so headings match the look-around's bins.
 
 It also keeps where the kill-switch stopped the rover (:meth:`Trail.block`: a mark
@@ -113,7 +114,18 @@ class Trail:
         return near.any(axis=1).astype(float)
 
     def penalty(self, headings: np.ndarray) -> np.ndarray:
-        """``weight`` x the visited share + ``block_weight`` x blocked, per heading."""
+        """Per heading, the share in [0, 1] of its margin above a wall that it loses:
+        ``weight`` x the visited share + ``block_weight`` x blocked, at most 1.
+
+        Relative, not absolute, so the way back out of a dead end, the one way left,
+        stays better than the walls around it (:func:`discount`).
+        """
         s = self.settings
         headings = np.asarray(headings, dtype=float)
-        return s.weight * self.visited(headings) + s.block_weight * self.blocked(headings)
+        share = s.weight * self.visited(headings) + s.block_weight * self.blocked(headings)
+        return np.minimum(share, 1.0)
+
+
+def discount(score: np.ndarray, penalty: np.ndarray, floor: float) -> np.ndarray:
+    """``score`` less ``penalty`` times its margin above ``floor`` (the score of a wall)."""
+    return score - penalty * np.maximum(score - floor, 0.0)

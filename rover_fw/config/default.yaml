@@ -186,10 +186,10 @@ trail:
   radius_m: 0.5                         # a point of a heading's ray this close to the trail counts as driven
   step_m: 0.25                          # the ray is sampled every this far, from radius_m + step_m ...
   reach_m: 3.0                          # ... to this far from the rover
-  weight: 1.0                           # heading score -= weight x share of its ray over the trail (0: off)
+  weight: 0.8                           # a heading loses weight x (share of its ray over the trail) of its margin above a wall (0: off)
   block_ahead_m: 0.6                    # a kill-switch halt marks the spot this far along the blocked drive ...
   block_radius_m: 0.25                  # ... and a heading whose ray passes this close to a mark ...
-  block_weight: 1.0                     # ... loses this
+  block_weight: 1.0                     # ... loses this share of its margin more (1: it scores as a wall)
 
 target_lock:
   detect_threshold: 0.2                 # a frame sees the target when any tile's target score reaches this

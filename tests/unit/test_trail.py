@@ -77,8 +77,24 @@ def test_look_around_turns_away_from_the_way_it_came() -> None:
     assert best is not None
     assert abs(math.remainder(best.heading - WEST, 2 * math.pi)) > math.radians(60)
     west_bin = int(bins / 2)
-    assert result.penalty[west_bin] == 1.0
-    assert result.score[west_bin] == pytest.approx(0.4 - 1.0)
+    assert result.penalty[west_bin] == pytest.approx(0.8)  # trail.weight x a ray all on the trail
+    floor = -1.0 - LookAround().familiarity_weight  # a wall's score
+    assert result.score[west_bin] == pytest.approx(0.4 - 0.8 * (0.4 - floor))
+
+
+def test_the_way_back_out_of_a_dead_end_stays_the_best() -> None:
+    """Walls all round but the way it came: the trail never makes that way worse than a wall."""
+    trail = Trail(TrailSettings())
+    drive(trail, [(-4.0, 0.0), (0.0, 0.0)])
+    scan = LookAroundScan(LookAround(), math.radians(90.0), 0.7, 0.2, trail)
+    scan.begin(0.0, EAST)
+    centres = (np.arange(scan.bins) + 0.5) * (2 * math.pi / scan.bins)
+    back = np.abs(np.angle(np.exp(1j * (centres - WEST)))) < math.radians(30)
+    scan._sum[:] = np.where(back, 0.3, -1.5)  # open only to the west, walls elsewhere
+    scan._count[:] = 1
+    best = scan.result(10.0, heading=EAST).best
+    assert best is not None
+    assert abs(math.remainder(best.heading - WEST, 2 * math.pi)) < math.radians(30)
 
 
 def test_navigate_steers_off_its_own_track() -> None:
