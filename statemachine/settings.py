@@ -105,6 +105,7 @@ class TargetLock(Section):
     avoid_weight: NonNegative = 1.0
     steer_temperature: Positive = 0.2
     retry_after_trap_s: NonNegative = 10.0
+    arrive_speed_fraction: Fraction = 0.3
 
     @model_validator(mode="after")
     def _hysteresis(self) -> TargetLock:

@@ -121,6 +121,8 @@ class TargetLockBehaviour:
                 self.last_seen = now
                 self.last_bearing = seen_at  # a lost target is searched for where it was
                 speed = self.approach_speed * max(math.cos(bearing), 0.0)
+                if self.near_ahead(p) >= s.success_threshold:  # arriving: let success come
+                    speed *= s.arrive_speed_fraction  # before the kill-switch's reach does
                 self._command = MotionCommand(
                     vx=speed, yaw_rate=s.yaw_gain * bearing, stamp=now, source_stamp=p.stamp
                 )

@@ -206,6 +206,7 @@ target_lock:
   avoid_weight: 1.0                     # ... + avoid_weight x near-row navigability_c (0: straight at the target)
   steer_temperature: 0.2                # softmax temperature over D_c: the approach steers to the best column
   retry_after_trap_s: 10.0              # after a trap in target lock, no new lock for this long (0: lock again at once)
+  arrive_speed_fraction: 0.3            # once the near-row target ahead reaches success_threshold, approach at this share of the speed
 
 ablation:
   look_around: true                     # false: no look-around at all; start drives ahead, a trap fails the mission

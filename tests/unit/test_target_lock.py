@@ -28,6 +28,14 @@ def behaviour(**settings: float | None) -> TargetLockBehaviour:
     return lock
 
 
+def test_arriving_slows_down_so_success_comes_before_the_kill_switch() -> None:
+    far_off = behaviour().update(0.1, seen([-0.4, 0.5, -0.4]), 2.0)
+    close = behaviour().update(0.1, seen([-0.4, 0.7, -0.4]), 2.0)  # >= success_threshold
+    assert far_off.command.vx == pytest.approx(0.6)
+    assert close.command.vx == pytest.approx(0.6 * TargetLock().arrive_speed_fraction)
+    assert not close.success  # one frame of success_frames
+
+
 def test_sighting_needs_consecutive_frames() -> None:
     s = TargetSighting(threshold=0.2, frames=2)
     assert not s.update(seen([0.3, -0.4, -0.4]))
