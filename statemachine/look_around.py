@@ -154,7 +154,10 @@ def rank(
             return
         chosen.append(Candidate(at, float(score[index]), is_target, float(target[index])))
 
-    sighted = np.where(np.nan_to_num(target, nan=-np.inf) >= detect_threshold, target, np.nan)
+    sighting = np.nan_to_num(target, nan=-np.inf) >= detect_threshold
+    if penalty is not None:  # a bear seen past a kill-switch mark is no way to it
+        sighting &= penalty < 1.0
+    sighted = np.where(sighting, target, np.nan)
     for values, is_target in ((sighted, True), (score, False)):
         for i in _circular_peaks(values, turns, distance):
             take(i, is_target)

@@ -124,7 +124,7 @@ class Mission:
             IDLE: stopped,
             LOOK_AROUND: LookAroundMode(self.scan, self.sighting, self._publish, fire),
             NAVIGATE: self._navigate,
-            TARGET_LOCK: TargetLockMode(self.lock, self.trap, fire),
+            TARGET_LOCK: TargetLockMode(self.lock, self.trap, self.trail, fire),
             TRAPPED: self._trapped,
             HALTED: self._halted,
             MANUAL: self._manual,

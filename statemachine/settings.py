@@ -31,7 +31,7 @@ class Mixer(Section):
     std_penalty: NonNegative = 1.0
     temperature: Positive = 0.2
     yaw_gain: Positive = 1.5
-    centering_gain: NonNegative = 0.5
+    centering_gain: NonNegative = 0.25
     speed_fraction: Fraction = 0.5
     min_navigability: Annotated[float, Field(ge=-1, lt=1)] = -0.6
     stale_perception_s: Positive = 1.5
@@ -41,7 +41,7 @@ class Trap(Section):
     window_s: Positive = 5.0
     min_distance_m: Positive = 0.2
     halt_timeout_s: Positive = 2.0
-    max_halts: Annotated[int, Field(ge=0, le=1000)] = 3
+    max_halts: Annotated[int, Field(ge=0, le=1000)] = 2
     settle_s: NonNegative = 0.5
     backup_distance_m: Annotated[float, Field(ge=0, le=5)] = 0.3
     backup_speed_m_s: Annotated[float, Field(gt=0, le=2)] = 0.25

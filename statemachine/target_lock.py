@@ -23,6 +23,7 @@ from hal.types import MotionCommand
 from statemachine.angles import column_bearings, column_softmax
 from statemachine.settings import TargetLock as TargetLockSettings
 from statemachine.ties import side
+from statemachine.trail import discount
 
 
 class TargetSighting:
@@ -56,7 +57,9 @@ def target_bearing(p: Perception, hfov_rad: float, floor: float) -> float | None
     return float(excess @ column_bearings(p.cols, hfov_rad) / excess.sum())
 
 
-def approach_bearing(p: Perception, hfov_rad: float, s: TargetLockSettings) -> float:
+def approach_bearing(
+    p: Perception, hfov_rad: float, s: TargetLockSettings, blocked: np.ndarray | None = None
+) -> float:
     """Where to drive while the target is in view (rad, CCW positive), around what blocks it.
 
     Column score ``D_c = target_gain * (target_c - lost_threshold)+ + avoid_weight * nav_c``
@@ -64,9 +67,14 @@ def approach_bearing(p: Perception, hfov_rad: float, s: TargetLockSettings) -> f
     ``steer_temperature``: a clear target column wins, a blocked one loses to the free
     column beside it, so the rover steers past a shelf corner instead of into it. With
     ``avoid_weight`` 0 the caller drives straight at :func:`target_bearing` instead.
+    ``blocked`` (per column, in [0, 1]: the trail's kill-switch marks) takes that share
+    of a column's margin above a blocked, targetless column's off it: a bear seen
+    through a shelf is not approached through the shelf twice.
     """
     excess = np.maximum(p.target.max(axis=0) - s.lost_threshold, 0.0)
     score = s.target_gain * excess + s.avoid_weight * p.navigability[0]
+    if blocked is not None:
+        score = discount(score, blocked, -s.avoid_weight)
     return column_softmax(score, hfov_rad, s.steer_temperature)[1]
 
 
@@ -112,12 +120,21 @@ class TargetLockBehaviour:
         )
         return self.success_streak >= s.success_frames and in_range
 
-    def update(self, now: float, p: Perception | None, forward_range: float | None) -> LockStep:
+    def update(
+        self,
+        now: float,
+        p: Perception | None,
+        forward_range: float | None,
+        blocked: np.ndarray | None = None,
+    ) -> LockStep:
+        """One tick; ``blocked`` per column as in :func:`approach_bearing`."""
         s = self.settings
         if p is not None:
             seen_at = target_bearing(p, self.hfov, s.lost_threshold)
             if seen_at is not None:
-                bearing = seen_at if s.avoid_weight == 0 else approach_bearing(p, self.hfov, s)
+                bearing = (
+                    seen_at if s.avoid_weight == 0 else approach_bearing(p, self.hfov, s, blocked)
+                )
                 self.last_seen = now
                 self.last_bearing = seen_at  # a lost target is searched for where it was
                 speed = self.approach_speed * max(math.cos(bearing), 0.0)

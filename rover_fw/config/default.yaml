@@ -153,7 +153,7 @@ mixer:
   std_penalty: 1.0                      # a_s: penalty of a tile with std 0, falling linearly to 0 at std_low
   temperature: 0.2                      # softmax temperature over columns: lower steers to the best column harder
   yaw_gain: 1.5                         # yaw rate (rad/s) per radian of steering bearing
-  centering_gain: 0.5                   # sideways (omni) or yaw (differential) pull toward the freer side
+  centering_gain: 0.25                  # sideways (omni) or yaw (differential) pull toward the freer side (0.5 slid the rover into posts beside the camera's view)
   speed_fraction: 0.5                   # cruise speed as a fraction of throttle_cap x max rim speed
   min_navigability: -0.6                # forward speed is zero at or below this navigability of the chosen way (oracle: an obstacle ~1.1 m ahead)
   stale_perception_s: 1.5               # no perception newer than this -> navigate and target lock stop
@@ -162,7 +162,7 @@ trap:
   window_s: 5.0                         # trapped when travelled less than min_distance_m within this window
   min_distance_m: 0.2
   halt_timeout_s: 2.0                   # or when the supervisor's proximity halt is asserted this long
-  max_halts: 3                          # or when the supervisor halted this many times within window_s (0 = off)
+  max_halts: 2                          # or when the supervisor halted this many times within window_s (0 = off)
   settle_s: 0.5                         # standstill in the trapped state before backing up / the look-around
   backup_distance_m: 0.3                # after a trap with supervisor halts, back away this far first (0 = off)
   backup_speed_m_s: 0.25                # speed of that back-up, opposite the last blocked translation

@@ -2,23 +2,29 @@
 
 The steering and the success and lost rules are :mod:`statemachine.target_lock`; this
 mode fires what they decide (``succeed``, ``lose``) and ``trap`` when the approach makes
-no progress. It drives only while the perception is fresh.
+no progress. It drives only while the perception is fresh. Columns past a spot where
+the kill-switch stopped the rover (:mod:`statemachine.trail`) lose their pull.
 """
 
 from __future__ import annotations
 
 from hal.types import MotionCommand
+from statemachine.angles import column_bearings
 from statemachine.modes.base import Change, Fire, Mode, Tick
 from statemachine.target_lock import TargetLockBehaviour
+from statemachine.trail import Trail
 from statemachine.trap import TrapDetector
 
 
 class TargetLockMode(Mode):
     """Approach on :class:`TargetLockBehaviour` under the trap detector."""
 
-    def __init__(self, lock: TargetLockBehaviour, trap: TrapDetector, fire: Fire) -> None:
+    def __init__(
+        self, lock: TargetLockBehaviour, trap: TrapDetector, trail: Trail, fire: Fire
+    ) -> None:
         self.lock = lock
         self.trap = trap
+        self.trail = trail
         self.fire = fire
 
     def enter(self, tick: Tick, change: Change) -> None:
@@ -26,8 +32,12 @@ class TargetLockMode(Mode):
         self.trap.reset(tick.now, tick.distance)
 
     def step(self, tick: Tick) -> MotionCommand:
-        now = tick.now
-        step = self.lock.update(now, tick.perception, tick.forward_range)
+        now, p = tick.now, tick.perception
+        blocked = None
+        if p is not None and tick.heading is not None:
+            bearings = tick.heading + column_bearings(p.cols, self.lock.hfov)
+            blocked = self.trail.settings.block_weight * self.trail.blocked(bearings)
+        step = self.lock.update(now, p, tick.forward_range, blocked)
         if step.success:
             self.fire("succeed", now, step.reason)
             return MotionCommand()

@@ -106,7 +106,10 @@ def navigate_mode(fire: Fired) -> NavigateMode:
 
 def target_lock_mode(fire: Fired) -> TargetLockMode:
     return TargetLockMode(
-        TargetLockBehaviour(TargetLock(), HFOV, SPEED), TrapDetector(Trap()), fire
+        TargetLockBehaviour(TargetLock(), HFOV, SPEED),
+        TrapDetector(Trap()),
+        Trail(TrailSettings()),
+        fire,
     )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from support import perception
 
@@ -34,6 +35,16 @@ def test_arriving_slows_down_so_success_comes_before_the_kill_switch() -> None:
     assert far_off.command.vx == pytest.approx(0.6)
     assert close.command.vx == pytest.approx(0.6 * TargetLock().arrive_speed_fraction)
     assert not close.success  # one frame of success_frames
+
+
+def test_a_blocked_target_column_loses_the_approach() -> None:
+    """The bear straight ahead past a kill-switch mark: the approach steers beside it."""
+    nav = [[0.6, 0.5, 0.4], [0.6, 0.5, 0.4]]  # a little more room on the left
+    frame = perception(0.0, nav=nav, target=[[-0.4, 0.5, -0.4]] * 2)
+    straight = behaviour().update(0.1, frame, None)
+    around = behaviour().update(0.1, frame, None, blocked=np.array([0.0, 1.0, 0.0]))
+    assert abs(straight.command.yaw_rate) < 0.1  # at the bear, nudged left by the room
+    assert around.command.yaw_rate > 0.3  # past the mark: toward the left column
 
 
 def test_sighting_needs_consecutive_frames() -> None:

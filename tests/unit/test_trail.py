@@ -127,3 +127,20 @@ def test_a_kill_switch_stop_blocks_that_way_and_only_that_way() -> None:
     assert trail.marks == 1
     trail.reset()
     assert trail.marks == 0
+
+
+def test_a_bear_seen_past_a_kill_switch_mark_is_no_target_candidate() -> None:
+    trail = Trail(TrailSettings())
+    drive(trail, [(-2.0, 0.0), (0.0, 0.0)])
+    trail.block(EAST, 0.5, 0.0)
+    scan = LookAroundScan(LookAround(), math.radians(90.0), 0.7, 0.2, trail)
+    scan.begin(0.0, EAST)
+    scan._sum[:] = 0.2
+    scan._count[:] = 1
+    scan._target[:] = -0.5
+    scan._target[0] = scan._target[-1] = 0.5  # the bear just either side of east
+    result = scan.result(10.0, heading=EAST)
+    assert not any(c.target for c in result.candidates)
+    trail.reset()
+    trail.add(0.0, 0.0)
+    assert scan.result(10.0, heading=EAST).candidates[0].target

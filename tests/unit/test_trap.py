@@ -70,7 +70,7 @@ def test_held_halt_is_a_trap_after_the_timeout() -> None:
 
 
 def test_a_break_in_the_halt_restarts_its_timer() -> None:
-    det = TrapDetector(Trap(halt_timeout_s=2.0, window_s=100.0))
+    det = TrapDetector(Trap(halt_timeout_s=2.0, window_s=100.0, max_halts=0))
     feed(det, speed=0.0, until=1.5, halted=True)
     assert det.update(1.6, 0.0, False) is None
     assert feed(det, speed=0.0, until=3.5, t0=1.7, halted=True) == []
