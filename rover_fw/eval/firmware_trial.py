@@ -7,7 +7,11 @@ Study" are the config's ``ablation`` section. The mission's report folder is kep
 the sweep's folder and named in the result, so the tables can link it.
 
 A mission succeeds when it ends ``done`` (the firmware's own success rule: target lock,
-then the target close ahead). The rover stops about 1 m short of the bear, so its path
+then the target close ahead) with the rover's centre within ``ARRIVAL_RADIUS_M`` of the
+target point by the simulator's ground truth: the firmware's rule reads the LiDAR's
+forward range, which a rack post between the rover and a bear seen through the rack
+also satisfies (measured on the bundled warehouse, start -> east_aisle: ``done`` 1.97 m
+from the bear). The rover stops about 1 m short of the bear, so its path
 length is the ground-truth distance driven plus the straight leg on to the target point,
 as the baselines count theirs (rover_fw/eval/baselines/common.py); the distance driven
 alone is in ``extra["driven_m"]``.
@@ -42,6 +46,9 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "vl_explore_familiarity_fixed": {"look_around": True, "familiarity_fixed": 0.5},
 }
 DEFAULT_TARGET = "a brown teddy bear"
+#: success: the bear within 1 m of the rover's front (target_lock.success_range_m), i.e.
+#: about 1 m + the robot's radius (0.22 m) + the bear's (0.2 m) between the centres
+ARRIVAL_RADIUS_M = 1.5
 
 
 @dataclass(frozen=True)
@@ -129,13 +136,17 @@ def run_firmware_trial(spec: TrialSpec, settings: FirmwareSettings) -> TrialResu
     s = mission.summary
     trajectory = [(x, y) for _, x, y, _ in s.trajectory]
     final = math.dist(trajectory[-1] if trajectory else spec.source_xy, spec.target_xy)
-    if s.success:
+    arrived = s.success and final <= ARRIVAL_RADIUS_M
+    if arrived:
         trajectory.append(spec.target_xy)
+    reason = f"{s.outcome}: {s.reason}"
+    if s.success and not arrived:
+        reason = f"not arrived: {final:.2f} m from the target (> {ARRIVAL_RADIUS_M} m); {reason}"
     return TrialResult(
         spec=spec,
-        success=s.success,
-        path_length_m=s.path_length_m + final if s.success else math.inf,
-        reason=f"{s.outcome}: {s.reason}",
+        success=arrived,
+        path_length_m=s.path_length_m + final if arrived else math.inf,
+        reason=reason,
         duration_s=time.monotonic() - began,
         trajectory=trajectory,
         extra={
