@@ -81,10 +81,11 @@ def test_bumping_into_an_obstacle_backs_away_then_looks_around() -> None:
     rover = new_rover()
     navigating_forward(rover)
     blocked = rover.mission.last_command
-    bump(rover, 3)
+    halts = RoverConfig().trap.max_halts
+    bump(rover, halts)
     trap = rover.mission.last_transition
     assert trap is not None and (trap.dest, trap.trigger) == (TRAPPED, "trap")
-    assert "halted 3 times" in trap.reason
+    assert f"halted {halts} times" in trap.reason
     settle = RoverConfig().trap.settle_s
     first = [rover.tick() for _ in range(round(settle / 0.1) - 1)]
     assert all(c.is_zero() for c in first)  # stands still first

@@ -87,18 +87,16 @@ def test_textureless_walls_fool_the_oracle_when_configured() -> None:
         assert oracle.stats["false_navigable_tiles"] == 6
 
 
-def test_the_small_render_scores_like_the_full_one(
-    exact: tuple[World, SimCamera, Oracle],
-) -> None:
+def test_the_small_render_scores_like_the_full_one() -> None:
     """Oracle missions render at sim.oracle.render_width x render_height (160 x 120)."""
-    world, _, _ = exact
-    world.set_robot_pose(-3.0, 0.5, 0.2)
-    world.place_target((-1.2, 0.3))
     truths = []
-    for width, height in ((640, 480), (160, 120)):
-        camera = SimCamera(world, SimClock(), width=width, height=height)
-        oracle = Oracle(camera)
-        truths.append(oracle.truth(oracle.view_of(camera.capture())))
+    with hall(load_config_text(EXACT)) as world:
+        world.set_robot_pose(-3.0, 0.5, 0.2)
+        world.place_target((-1.2, 0.3))
+        for width, height in ((640, 480), (160, 120)):
+            camera = SimCamera(world, SimClock(), width=width, height=height)
+            oracle = Oracle(camera)
+            truths.append(oracle.truth(oracle.view_of(camera.capture())))
     full, small = truths
     assert (full.target_fraction > 0).any()
     assert np.allclose(small.target_fraction, full.target_fraction, atol=0.005)
