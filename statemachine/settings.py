@@ -75,10 +75,10 @@ class Trail(Section):
     radius_m: Positive = 0.5
     step_m: Positive = 0.25
     reach_m: Positive = 3.0
-    weight: Fraction = 0.8
+    weight: Annotated[float, Field(ge=0, le=1)] = 0.8
     block_ahead_m: Positive = 0.6
     block_radius_m: Positive = 0.25
-    block_weight: Fraction = 1.0
+    block_weight: Annotated[float, Field(ge=0, le=1)] = 1.0
 
     @model_validator(mode="after")
     def _reach(self) -> Trail:

@@ -58,9 +58,13 @@ def test_points_are_spaced_and_the_reset_forgets_them() -> None:
     assert len(trail) == 0 and trail.position is None
 
 
-def test_reach_must_cover_one_sample() -> None:
+def test_reach_must_cover_one_sample_and_zero_weights_turn_it_off() -> None:
     with pytest.raises(ValueError, match="reach_m"):
         TrailSettings(radius_m=1.0, step_m=0.5, reach_m=1.2)
+    off = Trail(TrailSettings(weight=0.0, block_weight=0.0))
+    drive(off, [(-4.0, 0.0), (0.0, 0.0)])
+    off.block(EAST, 1.0, 0.0)
+    assert off.penalty(np.array([EAST, WEST])).tolist() == [0.0, 0.0]
 
 
 def test_look_around_turns_away_from_the_way_it_came() -> None:
