@@ -42,9 +42,11 @@ module says "oracle".
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -309,19 +311,19 @@ class Oracle:
         """
         view = self.view_of(frame)
         truth = self.truth(view)
-        points = self.points(view)
+        points = functools.cache(functools.partial(self.points, view))  # only when needed
         nav, tgt = self._errors(truth, points)
         grid = (self.rows, self.cols)
         if familiarity is not None:
             emb = Embedded(
-                self.descriptors(view, points),
+                self.descriptors(view, points()),
                 truth.std.astype(np.float32),
                 *grid,
                 view.stamp,
                 view.seq,
             )
             fam = np.asarray(familiarity.score(emb), dtype=np.float32)
-            self._observe(view, points, fam)
+            self._observe(view, points(), fam)
         else:
             fam = np.zeros(grid, dtype=np.float32)
         self.stats["frames"] += 1
@@ -340,7 +342,7 @@ class Oracle:
 
         -1 where the tile shows no wall. Ties between cells go to the smaller key.
         """
-        walls = np.isin(points.seg, self.world.scene.ids("wall"))
+        walls = self.world.kind_mask(points.seg, "wall")
         keys = self.cells.flat(points.x, points.y).astype(np.uint64)
         out = np.full(len(points.tiles), -1.0)
         for i, idx in enumerate(points.tiles):
@@ -352,8 +354,13 @@ class Oracle:
                 out[i] = float(draw[0]) / 2.0**64
         return out
 
-    def _errors(self, truth: TileTruth, points: ViewPoints) -> tuple[np.ndarray, np.ndarray]:
-        """Apply the seeded error model; the per-frame draws are the same amount every frame."""
+    def _errors(
+        self, truth: TileTruth, points: Callable[[], ViewPoints]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Apply the seeded error model; the per-frame draws are the same amount every frame.
+
+        ``points`` gives the view's world points, computed only for a blank wall.
+        """
         s = self.settings
         n = truth.navigability.size
         u_miss = self.rng.uniform()
@@ -362,7 +369,7 @@ class Oracle:
         tgt = truth.target.copy()
         blank_wall = (truth.std < s.textureless_std) & (truth.wall_fraction > 0.5)
         if blank_wall.any() and s.false_navigable_prob > 0:
-            patch = self._wall_patches(points)
+            patch = self._wall_patches(points())
             flip = blank_wall & (patch >= 0) & (patch < s.false_navigable_prob)
             if flip.any():
                 # the draw below the probability, rescaled, sets the wrong score: [0.3, 0.8)

@@ -112,11 +112,14 @@ def rank(
     *,
     heading: float = 0.0,
     penalty: np.ndarray | None = None,
+    blocked: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, tuple[Candidate, ...]]:
     """Smooth, reward and rank the binned scores; returns (smoothed, score, candidates).
 
     ``penalty`` (per bin, in [0, 1], the trail's) takes that share of each smoothed
-    score's margin above a wall's (navigability -1, familiar) off it.
+    score's margin above a wall's (navigability -1, familiar) off it. ``blocked`` (per
+    bin, the trail's :meth:`~statemachine.trail.Trail.block_penalty`): a target seen
+    where it is 1 (past a kill-switch mark at full weight) is no candidate.
 
     ``heading`` is the rover's heading now: of candidates that score alike (within
     SCORE_TOLERANCE) the smallest turn from it ranks first, so a featureless scan
@@ -155,8 +158,8 @@ def rank(
         chosen.append(Candidate(at, float(score[index]), is_target, float(target[index])))
 
     sighting = np.nan_to_num(target, nan=-np.inf) >= detect_threshold
-    if penalty is not None:  # a bear seen past a kill-switch mark is no way to it
-        sighting &= penalty < 1.0
+    if blocked is not None:  # a bear seen past a kill-switch mark is no way to it
+        sighting &= blocked < 1.0
     sighted = np.where(sighting, target, np.nan)
     for values, is_target in ((sighted, True), (score, False)):
         for i in _circular_peaks(values, turns, distance):
@@ -258,7 +261,9 @@ class LookAroundScan:
         np.divide(self._sum, self._count, out=raw, where=seen)
         target = np.where(seen, self._target, np.nan)
         centres = (np.arange(self.bins) + 0.5) * (FULL_TURN / self.bins)
-        penalty = np.zeros(self.bins) if self.trail is None else self.trail.penalty(centres)
+        penalty = blocked = np.zeros(self.bins)
+        if self.trail is not None:
+            penalty, blocked = self.trail.penalty(centres), self.trail.block_penalty(centres)
         smoothed, score, candidates = rank(
             raw,
             target,
@@ -267,6 +272,7 @@ class LookAroundScan:
             self.detect_threshold,
             heading=heading,
             penalty=penalty,
+            blocked=blocked,
         )
         return LookAroundResult(
             started=self.started,

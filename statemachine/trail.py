@@ -113,16 +113,19 @@ class Trail:
         near = self._near("marks", headings, s.step_m, s.block_radius_m)
         return near.any(axis=1).astype(float)
 
+    def block_penalty(self, headings: np.ndarray) -> np.ndarray:
+        """Per heading ``block_weight`` where it is blocked (:meth:`blocked`), else 0."""
+        return self.settings.block_weight * self.blocked(headings)
+
     def penalty(self, headings: np.ndarray) -> np.ndarray:
         """Per heading, the share in [0, 1] of its margin above a wall that it loses:
-        ``weight`` x the visited share + ``block_weight`` x blocked, at most 1.
+        ``weight`` x the visited share + :meth:`block_penalty`, at most 1.
 
         Relative, not absolute, so the way back out of a dead end, the one way left,
         stays better than the walls around it (:func:`discount`).
         """
-        s = self.settings
         headings = np.asarray(headings, dtype=float)
-        share = s.weight * self.visited(headings) + s.block_weight * self.blocked(headings)
+        share = self.settings.weight * self.visited(headings) + self.block_penalty(headings)
         return np.minimum(share, 1.0)
 
 

@@ -449,13 +449,13 @@ class World:
 
     def kind_image(self, seg: np.ndarray) -> dict[str, np.ndarray]:
         """Boolean mask per body kind (floor, wall, box, shelf, target) of a segmentation."""
+        return {k: self.kind_mask(seg, k) for k in ("floor", "wall", "box", "shelf", "target")}
+
+    def kind_mask(self, seg: np.ndarray, kind: str) -> np.ndarray:
+        """Where segment ids ``seg`` (any shape) are bodies of ``kind``."""
         with self._lock:
-            kinds = {b.id: b.kind for b in self.scene.bodies.values()}
-        out: dict[str, np.ndarray] = {}
-        for kind in ("floor", "wall", "box", "shelf", "target"):
-            ids = [i for i, k in kinds.items() if k == kind]
-            out[kind] = np.isin(seg, ids) if ids else np.zeros(seg.shape, dtype=bool)
-        return out
+            ids = self.scene.ids(kind)
+        return np.isin(seg, ids) if ids else np.zeros(seg.shape, dtype=bool)
 
     def target_range(self) -> float | None:
         """Distance from the robot centre to the target centre, or None without a target."""

@@ -36,7 +36,7 @@ class TargetLockMode(Mode):
         blocked = None
         if p is not None and tick.heading is not None:
             bearings = tick.heading + column_bearings(p.cols, self.lock.hfov)
-            blocked = self.trail.settings.block_weight * self.trail.blocked(bearings)
+            blocked = self.trail.block_penalty(bearings)
         step = self.lock.update(now, p, tick.forward_range, blocked)
         if step.success:
             self.fire("succeed", now, step.reason)

@@ -148,3 +148,18 @@ def test_a_bear_seen_past_a_kill_switch_mark_is_no_target_candidate() -> None:
     trail.reset()
     trail.add(0.0, 0.0)
     assert scan.result(10.0, heading=EAST).candidates[0].target
+
+
+def test_a_bear_along_the_own_track_stays_a_candidate_at_full_trail_weight() -> None:
+    """Only kill-switch marks drop a sighting, not the visited share, whatever its weight."""
+    trail = Trail(TrailSettings(weight=1.0))
+    drive(trail, [(3.0, 0.0), (0.0, 0.0)])  # came from the east
+    scan = LookAroundScan(LookAround(), math.radians(90.0), 0.7, 0.2, trail)
+    scan.begin(0.0, EAST)
+    scan._sum[:] = 0.2
+    scan._count[:] = 1
+    scan._target[:] = -0.5
+    scan._target[0] = scan._target[-1] = 0.5  # the bear east, over the driven track
+    result = scan.result(10.0, heading=EAST)
+    assert result.penalty[0] == pytest.approx(1.0)
+    assert result.candidates[0].target
