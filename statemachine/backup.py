@@ -55,34 +55,18 @@ class BackUp:
         self._direction = (0.0, 0.0)
         self._started = 0.0
         self._from_distance = 0.0
-        self._length = settings.backup_distance_m
-        self._timeout = settings.backup_timeout_s
         self.travelled = 0.0
 
     @property
     def enabled(self) -> bool:
         return self.settings.backup_distance_m > 0
 
-    def begin(
-        self,
-        now: float,
-        distance: float,
-        direction: tuple[float, float],
-        length: float | None = None,
-    ) -> None:
-        """Start backing along unit ``direction`` (body frame) from odometry ``distance``
-        for ``length`` m (default ``backup_distance_m``). A given ``length`` gets twice the
-        time it takes at ``backup_speed_m_s`` before the timeout, never under
-        ``backup_timeout_s``."""
-        s = self.settings
+    def begin(self, now: float, distance: float, direction: tuple[float, float]) -> None:
+        """Start backing along unit ``direction`` (body frame) from odometry ``distance``."""
         self.active = True
         self._direction = direction
         self._started = now
         self._from_distance = distance
-        self._length, self._timeout = s.backup_distance_m, s.backup_timeout_s
-        if length is not None:
-            self._length = length
-            self._timeout = max(s.backup_timeout_s, 2.0 * length / s.backup_speed_m_s)
         self.travelled = 0.0
 
     def cancel(self) -> None:
@@ -93,18 +77,18 @@ class BackUp:
         s = self.settings
         self.travelled = max(distance - self._from_distance, 0.0)
         elapsed = now - self._started
-        if self.travelled >= self._length:
+        if self.travelled >= s.backup_distance_m:
             self.active = False
             return BackUpStep(
                 MotionCommand(), True, f"backed up {self.travelled:.2f} m in {elapsed:.1f} s"
             )
-        if elapsed >= self._timeout:
+        if elapsed >= s.backup_timeout_s:
             self.active = False
             return BackUpStep(
                 MotionCommand(),
                 True,
                 f"back-up timed out after {elapsed:.1f} s at {self.travelled:.2f} m "
-                f"(of {self._length:.2f} m)",
+                f"(of {s.backup_distance_m} m)",
             )
         ux, uy = self._direction
         speed = s.backup_speed_m_s

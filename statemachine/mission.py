@@ -108,7 +108,7 @@ class Mission:
         fire = self._machine.fire
         omni = config.geometry.drive == "omni_x"
         self._halted = HaltedMode(self.trap, fire)
-        self._trapped = TrappedMode(config.trap, self.backup, self.trail, omni, fire)
+        self._trapped = TrappedMode(config.trap, self.backup, omni, fire)
         self._navigate = NavigateMode(
             self.mixer,
             self.heading_hold,

@@ -46,7 +46,6 @@ class Trap(Section):
     backup_distance_m: Annotated[float, Field(ge=0, le=5)] = 0.3
     backup_speed_m_s: Annotated[float, Field(gt=0, le=2)] = 0.25
     backup_timeout_s: Positive = 4.0
-    retrace_m: Annotated[float, Field(ge=0, le=10)] = 1.0
 
 
 class LookAround(Section):

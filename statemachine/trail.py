@@ -75,23 +75,6 @@ class Trail:
             del self._marks[0]
         self._trees.pop("marks", None)
 
-    def way_back(self, radius: float) -> float | None:
-        """Heading (odometry frame) from here to where the rover last was ``radius`` away.
-
-        The newest trail point at least ``radius`` from here, walking back along the
-        path: the way the rover came, known to be free of obstacles when it drove it.
-        Points nearer than ``radius`` are skipped, so a retrace that already went part
-        of the way back, and the pocket it left, do not point the way back into the
-        pocket. None while no trail point is that far.
-        """
-        if self.position is None or not self._points:
-            return None
-        x, y = self.position
-        for px, py in reversed(self._points):
-            if math.hypot(px - x, py - y) >= radius:
-                return math.atan2(py - y, px - x)
-        return None
-
     def _tree(self, which: str) -> cKDTree:
         if which not in self._trees:
             self._trees[which] = cKDTree(

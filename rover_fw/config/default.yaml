@@ -167,7 +167,6 @@ trap:
   backup_distance_m: 0.3                # after a trap with supervisor halts, back away this far first (0 = off)
   backup_speed_m_s: 0.25                # speed of that back-up, opposite the last blocked translation
   backup_timeout_s: 4.0                 # the back-up ends after this long even if short of its distance
-  retrace_m: 1.0                        # a trap less than this far from the last recovery: drive this far back the way the rover came (omni; 0 = off)
 
 look_around:
   yaw_rate_rad_s: 0.8                   # turn rate of the 360 deg scan (CCW)

@@ -113,11 +113,9 @@ def target_lock_mode(fire: Fired) -> TargetLockMode:
     )
 
 
-def trapped_mode(
-    fire: Fired, settings: Trap | None = None, trail: Trail | None = None
-) -> TrappedMode:
+def trapped_mode(fire: Fired, settings: Trap | None = None) -> TrappedMode:
     s = settings or Trap()
-    return TrappedMode(s, BackUp(s), trail or Trail(TrailSettings()), omni=True, fire=fire)
+    return TrappedMode(s, BackUp(s), omni=True, fire=fire)
 
 
 MODES: dict[str, Callable[[Fired], Mode]] = {
@@ -399,59 +397,6 @@ def test_trapped_does_not_back_up_without_a_recent_halt(blocked_at: float | None
     mode.enter(Tick(now=10.0), Change("trap", NAVIGATE, TRAPPED))
     assert mode.step(Tick(now=10.0 + s.settle_s)).is_zero()
     assert fire.triggers == ["recover"] and "backed" not in fire.calls[0][2]
-
-
-def _trail_from_the_west() -> Trail:
-    """The rover drove east from (-3, 0) to (0, 0), 5 cm a step, odometry 3.0 m."""
-    trail = Trail(TrailSettings())
-    for k in range(61):
-        trail.add(-3.0 + 0.05 * k, 0.0)
-    return trail
-
-
-def _recover(mode: TrappedMode, fire: Fired, now: float, distance: float) -> None:
-    """One trap by the distance rule that ends in ``recover`` without a back-up."""
-    mode.enter(Tick(now=now, heading=0.0, distance=distance), Change("trap", NAVIGATE, TRAPPED))
-    mode.step(Tick(now=now + Trap().settle_s, heading=0.0, distance=distance))
-    assert fire.triggers[-1] == "recover" and "backed" not in fire.calls[-1][2]
-
-
-def test_a_trap_soon_after_the_last_recovery_retraces_the_way_the_rover_came() -> None:
-    """Facing north in a pocket it entered from the west: it drives west, 1 m."""
-    fire = Fired()
-    s = Trap()
-    mode = trapped_mode(fire, s, _trail_from_the_west())
-    _recover(mode, fire, 10.0, 3.0)  # the first trap: no recovery before it
-    north = math.pi / 2
-    mode.enter(Tick(now=30.0, heading=north, distance=3.05), Change("trap", NAVIGATE, TRAPPED))
-    t = 30.0 + s.settle_s
-    cmd = mode.step(Tick(now=t, heading=north, distance=3.05))
-    assert cmd.vx == pytest.approx(0.0, abs=1e-9)
-    assert cmd.vy == pytest.approx(s.backup_speed_m_s)  # +y body = left = west when facing north
-    assert not mode.step(Tick(now=t + 2.0, heading=north, distance=3.05 + 0.9)).is_zero()
-    done = mode.step(Tick(now=t + 4.0, heading=north, distance=3.05 + s.retrace_m))
-    assert done.is_zero() and fire.triggers[-1] == "recover"
-    assert f"backed up {s.retrace_m:.2f} m" in fire.calls[-1][2]
-
-
-@pytest.mark.parametrize("moved", [1.2, None])
-def test_no_retrace_after_progress_or_off(moved: float | None) -> None:
-    """A trap after ``retrace_m`` of travel, or with ``retrace_m`` 0, does not retrace."""
-    fire = Fired()
-    s = Trap(retrace_m=0.0) if moved is None else Trap()
-    mode = trapped_mode(fire, s, _trail_from_the_west())
-    _recover(mode, fire, 10.0, 3.0)
-    _recover(mode, fire, 30.0, 3.0 + (moved or 0.0))
-
-
-def test_the_way_back_skips_the_pocket_a_retrace_came_from() -> None:
-    """Into a pocket from the west, then 1 m back out: the way back is still west."""
-    trail = _trail_from_the_west()
-    assert trail.way_back(1.0) == pytest.approx(math.pi)
-    for k in range(21):  # a retrace from (0, 0) to (-1, 0)
-        trail.add(-0.05 * k, 0.0)
-    assert trail.way_back(1.5) == pytest.approx(math.pi)
-    assert Trail(TrailSettings()).way_back(1.0) is None
 
 
 def test_a_new_mission_forgets_what_the_last_one_ran_into() -> None:

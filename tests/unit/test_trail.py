@@ -189,5 +189,4 @@ def test_the_open_way_back_out_of_a_pocket_beats_a_crawl_into_its_side(
     assert result.best is not None
     came_back = abs(math.remainder(result.best.heading - WEST, 2 * math.pi)) < math.radians(30)
     assert came_back == (min_navigability > -0.5)
-    assert result.navigability[back].max() > 0.5
-    assert result.navigability[~back].min() < LookAround().min_navigability
+    assert result.navigability[back].max() > 0.5 > 0.0 > result.navigability[~back].min()
