@@ -9,13 +9,6 @@ and past the spots where the kill-switch stopped it lose part of their margin
 above a wall (the trail penalty, :mod:`statemachine.trail`),
 and target sightings rank first: the result is the candidate list C0, C1, ... of the
 paper's look-around figures.
-
-Headings whose smoothed navigability is below ``min_navigability`` rank after every
-heading above it: the mixer's speed follows navigability, so such a way is driven at
-a crawl into the obstacle ahead until the trap's distance rule fires. Without the
-tier the trail penalty made the open way back out of a clutter pocket lose to a
-crawl into the pocket's side, and the rover went round the pocket from trap to
-trap until its time ran out (measured on the paper's scene, docs/decision.md).
 """
 
 from __future__ import annotations
@@ -58,7 +51,6 @@ class LookAroundResult:
     bin_centres: np.ndarray  # rad, [0, 2 pi)
     raw: np.ndarray  # mean heading score per bin; nan where no tile looked
     smoothed: np.ndarray  # circular Gaussian of raw (normalised convolution)
-    navigability: np.ndarray  # smoothed navigability per bin (nan: unknown)
     score: np.ndarray  # smoothed + deviation reward - trail penalty
     penalty: np.ndarray  # the trail's penalty per bin (statemachine.trail)
     target: np.ndarray  # best target score per bin; nan where no tile looked
@@ -121,12 +113,8 @@ def rank(
     heading: float = 0.0,
     penalty: np.ndarray | None = None,
     blocked: np.ndarray | None = None,
-    navigability: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, tuple[Candidate, ...]]:
     """Smooth, reward and rank the binned scores; returns (smoothed, score, candidates).
-
-    ``navigability`` (per bin, smoothed) puts headings below ``min_navigability`` in a
-    tier after all the others (the module's docstring says why); None: one tier.
 
     ``penalty`` (per bin, in [0, 1], the trail's) takes that share of each smoothed
     score's margin above a wall's (navigability -1, familiar) off it. ``blocked`` (per
@@ -141,7 +129,12 @@ def rank(
     width = FULL_TURN / n
     centres = (np.arange(n) + 0.5) * width
     turns = np.array([difference(c, heading) for c in centres])
-    smoothed = smooth(raw, settings.sigma_deg)
+    seen = ~np.isnan(raw)
+    sigma = math.radians(settings.sigma_deg) / width
+    num = gaussian_filter1d(np.where(seen, raw, 0.0), sigma, mode="wrap")
+    den = gaussian_filter1d(seen.astype(float), sigma, mode="wrap")
+    smoothed = np.full(n, np.nan)  # stays unknown farther than about 2 sigma from any seen bin
+    np.divide(num, den, out=smoothed, where=den >= MIN_SUPPORT)
     reward = np.zeros(n)
     if trap_heading is not None:
         away = np.abs([difference(c, trap_heading) for c in centres])
@@ -168,29 +161,10 @@ def rank(
     if blocked is not None:  # a bear seen past a kill-switch mark is no way to it
         sighting &= blocked < 1.0
     sighted = np.where(sighting, target, np.nan)
-    tiers = [(sighted, True)]
-    if navigability is None:
-        tiers.append((score, False))
-    else:
-        drivable = np.nan_to_num(navigability, nan=-np.inf) >= settings.min_navigability
-        tiers += [(np.where(drivable, score, np.nan), False), (score, False)]
-    for values, is_target in tiers:
+    for values, is_target in ((sighted, True), (score, False)):
         for i in _circular_peaks(values, turns, distance):
             take(i, is_target)
     return smoothed, score, tuple(chosen)
-
-
-def smooth(raw: np.ndarray, sigma_deg: float) -> np.ndarray:
-    """Circular Gaussian of the binned ``raw`` (nan: unseen), normalised by the seen bins;
-    nan farther than about 2 sigma from any seen bin."""
-    n = len(raw)
-    seen = ~np.isnan(raw)
-    sigma = math.radians(sigma_deg) / (FULL_TURN / n)
-    num = gaussian_filter1d(np.where(seen, raw, 0.0), sigma, mode="wrap")
-    den = gaussian_filter1d(seen.astype(float), sigma, mode="wrap")
-    smoothed = np.full(n, np.nan)
-    np.divide(num, den, out=smoothed, where=den >= MIN_SUPPORT)
-    return smoothed
 
 
 class LookAroundScan:
@@ -225,7 +199,6 @@ class LookAroundScan:
         if heading is not None:
             self.observe_heading(now, heading)
         self._sum = np.zeros(self.bins)
-        self._nav_sum = np.zeros(self.bins)
         self._count = np.zeros(self.bins)
         self._target = np.full(self.bins, -np.inf)
 
@@ -251,8 +224,7 @@ class LookAroundScan:
     def add_frame(self, p: Perception) -> None:
         """Bin one frame: each column's score goes to every bin its field of view covers."""
         w = row_weights(p.rows, self.row_decay)
-        nav = w @ p.navigability
-        value = nav - self.settings.familiarity_weight * (w @ p.familiarity)
+        value = w @ (p.navigability - self.settings.familiarity_weight * p.familiarity)
         target = p.target.max(axis=0)
         if not self._unwrapped:
             self.skipped += 1
@@ -261,13 +233,11 @@ class LookAroundScan:
         half = self.hfov / p.cols / 2.0
         width = FULL_TURN / self.bins
         centres = (np.arange(self.bins) + 0.5) * width
-        columns = zip(column_bearings(p.cols, self.hfov), value, nav, target, strict=True)
-        for bearing, v, g, t in columns:
+        for bearing, v, t in zip(column_bearings(p.cols, self.hfov), value, target, strict=True):
             look = heading + float(bearing)
             offsets = np.abs([difference(c, look) for c in centres])
             covered = offsets <= max(half, width / 2.0)
             self._sum[covered] += v
-            self._nav_sum[covered] += g
             self._count[covered] += 1
             self._target[covered] = np.maximum(self._target[covered], t)
         self.frames += 1
@@ -289,9 +259,6 @@ class LookAroundScan:
         seen = self._count > 0
         raw = np.full(self.bins, np.nan)
         np.divide(self._sum, self._count, out=raw, where=seen)
-        nav = np.full(self.bins, np.nan)
-        np.divide(self._nav_sum, self._count, out=nav, where=seen)
-        navigability = smooth(nav, self.settings.sigma_deg)
         target = np.where(seen, self._target, np.nan)
         centres = (np.arange(self.bins) + 0.5) * (FULL_TURN / self.bins)
         penalty = blocked = np.zeros(self.bins)
@@ -306,7 +273,6 @@ class LookAroundScan:
             heading=heading,
             penalty=penalty,
             blocked=blocked,
-            navigability=navigability,
         )
         return LookAroundResult(
             started=self.started,
@@ -316,7 +282,6 @@ class LookAroundScan:
             bin_centres=centres,
             raw=raw,
             smoothed=smoothed,
-            navigability=navigability,
             score=score,
             penalty=penalty,
             target=target,

@@ -59,7 +59,6 @@ class LookAround(Section):
     timeout_s: Positive = 30.0
     heading_tolerance_deg: Annotated[float, Field(gt=0, le=90)] = 8.0
     heading_gain: Positive = 2.0
-    min_navigability: Annotated[float, Field(ge=-1, le=1)] = 0.0
 
     @model_validator(mode="after")
     def _bins_fill_circle(self) -> LookAround:

@@ -179,7 +179,6 @@ look_around:
   timeout_s: 30.0                       # the turn ends (with what it saw) after this long
   heading_tolerance_deg: 8.0            # navigate turns to the chosen heading until within this
   heading_gain: 2.0                     # yaw rate (rad/s) per radian of heading error while turning to it
-  min_navigability: 0.0                 # headings less navigable than this (smoothed) rank after all others
 
 trail:
   # Where the rover drove (odometry); a look-around ranks headings back over it lower (docs/decision.md)

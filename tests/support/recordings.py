@@ -155,7 +155,6 @@ def mission_items(ticks: int = 30) -> list[object]:
                     np.cos(bins),
                     np.cos(bins),
                     np.cos(bins),
-                    np.cos(bins),
                     np.zeros(36),
                     np.full(36, -0.5),
                     (Candidate(0.3, 0.9, False, -0.5), Candidate(-2.0, 0.4, True, 0.6)),

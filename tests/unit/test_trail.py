@@ -163,30 +163,3 @@ def test_a_bear_along_the_own_track_stays_a_candidate_at_full_trail_weight() -> 
     result = scan.result(10.0, heading=EAST)
     assert result.penalty[0] == pytest.approx(1.0)
     assert result.candidates[0].target
-
-
-@pytest.mark.parametrize("min_navigability", [0.0, -1.0])
-def test_the_open_way_back_out_of_a_pocket_beats_a_crawl_into_its_side(
-    min_navigability: float,
-) -> None:
-    """The trail penalty alone makes the open way back (visited) lose to an unvisited way
-    with an obstacle 1.2 m ahead; the drivability tier puts the crawl last."""
-    trail = Trail(TrailSettings())
-    # in and out of a pocket open to the west (a 60 deg opening), three times
-    drive(trail, [(-4.0, 0.0), (0.0, 0.0), (-3.0, 1.5), (0.0, 0.0), (-3.0, -1.5), (0.0, 0.0)])
-    scan = LookAroundScan(
-        LookAround(min_navigability=min_navigability), math.radians(90.0), 0.7, 0.2, trail
-    )
-    scan.begin(0.0, EAST)
-    centres = (np.arange(scan.bins) + 0.5) * (2 * math.pi / scan.bins)
-    back = np.abs(np.angle(np.exp(1j * (centres - WEST)))) < math.radians(30)
-    nav = np.where(back, 0.9, -0.5)
-    fam = np.where(back, 1.0, 0.0)  # the way back was seen, the pocket's sides were not
-    scan._nav_sum[:] = nav
-    scan._sum[:] = nav - LookAround().familiarity_weight * fam
-    scan._count[:] = 1
-    result = scan.result(10.0, heading=EAST)
-    assert result.best is not None
-    came_back = abs(math.remainder(result.best.heading - WEST, 2 * math.pi)) < math.radians(30)
-    assert came_back == (min_navigability > -0.5)
-    assert result.navigability[back].max() > 0.5 > 0.0 > result.navigability[~back].min()
