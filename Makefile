@@ -8,6 +8,7 @@ STAMP  := $(VENV)/.installed
 
 DEMO_MAP    := rover_fw/assets/maps/aws_small_warehouse/map.yaml
 DEMO_TARGET := a brown teddy bear
+DEMO_TARGET_AT := south_blocks
 DEMO_OUT    := out/demo
 
 $(STAMP): pyproject.toml constraints.txt
@@ -29,7 +30,7 @@ $(STAMP): pyproject.toml constraints.txt
 # "target" place; CLIP where weights exist, otherwise the (labelled) oracle.
 demo: $(STAMP)
 	$(BIN)/rover-fw sim --map $(DEMO_MAP) --target "$(DEMO_TARGET)" --perception auto \
-	  --out $(DEMO_OUT) --timeout 300
+	  --target-at $(DEMO_TARGET_AT) --out $(DEMO_OUT) --timeout 300
 	@echo "demo report: $(DEMO_OUT)/report.md"
 
 test: $(STAMP)

@@ -8,3 +8,4 @@ places:
   south_corner: {x: -5.5, y: -8.5}            # the south-west corner
   aisle: {x: 3.6, y: -3.0}                    # between the first two rack rows
   east_aisle: {x: 5.6, y: -3.0}               # between the second rack row and the east wall
+  south_blocks: {x: -3.4, y: -8.3}            # west of the two southern blocks, out of sight from start (make demo)
