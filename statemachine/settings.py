@@ -79,6 +79,7 @@ class Trail(Section):
     block_ahead_m: Positive = 0.6
     block_radius_m: Positive = 0.25
     block_weight: Annotated[float, Field(ge=0, le=1)] = 1.0
+    stall_marks: bool = True
 
     @model_validator(mode="after")
     def _reach(self) -> Trail:

@@ -190,6 +190,7 @@ trail:
   block_ahead_m: 0.6                    # a kill-switch halt marks the spot this far along the blocked drive ...
   block_radius_m: 0.25                  # ... and a heading whose ray passes this close to a mark ...
   block_weight: 1.0                     # ... loses this share of its margin more (1: it scores as a wall)
+  stall_marks: true                     # a trap by the distance rule while navigating marks the way ahead too
 
 target_lock:
   detect_threshold: 0.2                 # a frame sees the target when any tile's target score reaches this

@@ -4,7 +4,12 @@ The mixer's column scores lose the trail penalty (:mod:`statemachine.trail`), so
 turned the rover does not steer back onto the track it came by: without it, the
 mixer followed the most open way, which in an open hall is the way back.
 
-Leaves by ``spot`` (a confirmed sighting) or ``trap`` (no progress). Between frames it
+Leaves by ``spot`` (a confirmed sighting) or ``trap`` (no progress). A trap by the
+distance rule leaves a trail mark ahead (``trail.stall_marks``), as a kill-switch halt
+does: the way the look-around chose led nowhere, and without the mark the next
+look-around's deviation reward sends the rover back to the heading the trap before
+this one led nowhere either (measured on the paper's scene: a rover that turned between
+two such headings, trap after trap, for 170 s without moving 2 cm). Between frames it
 holds the last mix, and stops once no valid frame arrived for
 ``mixer.stale_perception_s``.
 """
@@ -68,6 +73,12 @@ class NavigateMode(Mode):
             self.trap.reset(now, tick.distance)  # the turn in place was no lack of progress
         verdict = self.trap.update(now, tick.distance, halted=False)
         if verdict is not None:
+            if (
+                verdict.rule == "distance"
+                and heading is not None
+                and self.trail.settings.stall_marks
+            ):
+                self.trail.block(heading, 1.0, 0.0)
             self.fire("trap", now, verdict.reason)
             return MotionCommand()
         if not tick.fresh:
