@@ -91,7 +91,7 @@ def look_around_mode(fire: Fired, published: list[LookAroundResult]) -> LookArou
     return LookAroundMode(scan, sighting(), published.append, fire)
 
 
-def navigate_mode(fire: Fired) -> NavigateMode:
+def navigate_mode(fire: Fired, trail: Trail | None = None) -> NavigateMode:
     la = LookAround()
     return NavigateMode(
         MotionMixer(Mixer(), Geometry(), SPEED),
@@ -99,7 +99,7 @@ def navigate_mode(fire: Fired) -> NavigateMode:
         turn_timeout_s=la.timeout_s,
         sighting=sighting(),
         trap=TrapDetector(Trap()),
-        trail=Trail(TrailSettings()),
+        trail=trail or Trail(TrailSettings()),
         fire=fire,
     )
 
@@ -321,6 +321,25 @@ def test_navigate_without_progress_is_a_trap() -> None:
         t = round(t + 0.1, 9)
         mode.step(Tick(now=t, perception=frame(t), distance=3.0, fresh=True))
     assert fire.triggers == ["trap"] and t == pytest.approx(Trap().window_s)
+
+
+@pytest.mark.parametrize("stall_marks", [True, False])
+def test_a_stall_marks_the_way_ahead_so_the_next_look_around_avoids_it(stall_marks: bool) -> None:
+    """Stalled facing north: north is blocked on the trail afterwards, east is not."""
+    fire = Fired()
+    trail = Trail(TrailSettings(stall_marks=stall_marks))
+    trail.add(0.0, 0.0)
+    mode = navigate_mode(fire, trail)
+    north = math.pi / 2
+    mode.enter(Tick(now=0.0, distance=3.0, heading=north), Change("start", IDLE, NAVIGATE))
+    t = 0.0
+    while not fire.calls and t < 10.0:
+        t = round(t + 0.1, 9)
+        mode.step(Tick(now=t, perception=frame(t), heading=north, distance=3.0, fresh=True))
+    assert fire.triggers == ["trap"]
+    assert trail.blocked(np.array([north, 0.0])).tolist() == (
+        [1.0, 0.0] if stall_marks else [0.0, 0.0]
+    )
 
 
 # ---------------------------------------------------------------- target lock
