@@ -27,6 +27,9 @@ NonNegative = Annotated[float, Field(ge=0)]
 Fraction = Annotated[float, Field(gt=0, le=1)]
 
 
+Share = Annotated[float, Field(ge=0, le=1)]  # like Fraction, but 0 allowed (e.g. a weight off)
+
+
 Score = Annotated[float, Field(ge=-1, le=1)]
 
 

@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from hal.settings import DeviceSettings, GridSettings, NonNegative, Positive, Section
+from hal.settings import DeviceSettings, GridSettings, NonNegative, Positive, Section, Share
 
 
 class OracleSettings(Section):
@@ -20,9 +20,9 @@ class OracleSettings(Section):
     target_full_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
     target_max_distance_m: Positive = 8.0
     textureless_std: NonNegative = 10.0
-    false_navigable_prob: Annotated[float, Field(ge=0, le=1)] = 0.3
-    missed_target_prob: Annotated[float, Field(ge=0, le=1)] = 0.1
-    score_noise_std: Annotated[float, Field(ge=0, le=1)] = 0.05
+    false_navigable_prob: Share = 0.3
+    missed_target_prob: Share = 0.1
+    score_noise_std: Share = 0.05
     descriptor_dim: Annotated[int, Field(ge=8, le=4096)] = 512
     descriptor_cell_m: Annotated[float, Field(gt=0, le=5)] = 0.5
     descriptor_stride_px: Annotated[int, Field(ge=1, le=64)] = 1

@@ -12,7 +12,7 @@ from typing import Annotated, Protocol
 
 from pydantic import Field, model_validator
 
-from hal.settings import Fraction, Geometry, NonNegative, Positive, Score, Section
+from hal.settings import Fraction, Geometry, NonNegative, Positive, Score, Section, Share
 
 
 class Limits(Section):
@@ -75,10 +75,10 @@ class Trail(Section):
     radius_m: Positive = 0.5
     step_m: Positive = 0.25
     reach_m: Positive = 3.0
-    weight: Annotated[float, Field(ge=0, le=1)] = 0.8
+    weight: Share = 0.8
     block_ahead_m: Positive = 0.6
     block_radius_m: Positive = 0.25
-    block_weight: Annotated[float, Field(ge=0, le=1)] = 1.0
+    block_weight: Share = 1.0
     stall_marks: bool = True
 
     @model_validator(mode="after")
@@ -120,7 +120,7 @@ class TargetLock(Section):
 
 class Ablation(Section):
     look_around: bool = True
-    familiarity_fixed: Annotated[float, Field(ge=0, le=1)] | None = None
+    familiarity_fixed: Share | None = None
 
 
 class CommandTimeout(Protocol):

@@ -19,6 +19,7 @@ from hal.settings import (
     NonNegative,
     Positive,
     Section,
+    Share,
 )
 from rover_fw.config.gcs_endpoint import parse_endpoint
 from sim_hal.settings import SimSettings
@@ -113,7 +114,7 @@ class Supervisor(Section):
     require_lidar: bool = True
     resume_clear_s: NonNegative = 0.5
     brake_decel_m_s2: Positive = 2.0
-    lidar_min_valid_fraction: Annotated[float, Field(ge=0, le=1)] = 0.05
+    lidar_min_valid_fraction: Share = 0.05
     spin_tolerance_m: Annotated[float, Field(ge=0, le=0.5)] = 0.02
 
 
