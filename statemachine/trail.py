@@ -12,7 +12,8 @@ the heading's margin above a wall that it loses. Positions are the odometry fram
 is the FC heading, so headings match the look-around's bins.
 
 It also keeps where the kill-switch stopped the rover (:meth:`Trail.block`: a mark
-``block_ahead_m`` along the blocked drive). A heading whose ray passes within
+``block_ahead_m`` along the blocked drive) and where navigate stalled (:meth:`Trail.mark`
+along the heading). A heading whose ray passes within
 ``block_radius_m`` of a mark is blocked whatever the camera says: a blank wall that
 CLIP (and the oracle's error model) takes for open floor stays the same wall when
 the rover comes back, and the LiDAR, the last line of defence, stopped it there once.
@@ -65,9 +66,13 @@ class Trail:
 
     def block(self, yaw: float, vx: float, vy: float) -> None:
         """The kill-switch stopped a drive along body (vx, vy) here: mark the spot ahead."""
-        if self.position is None or math.hypot(vx, vy) == 0:
+        if math.hypot(vx, vy) > 0:
+            self.mark(yaw + math.atan2(vy, vx))
+
+    def mark(self, way: float) -> None:
+        """The way ``way`` (odometry heading) from here led nowhere: mark the spot ahead."""
+        if self.position is None:
             return
-        way = yaw + math.atan2(vy, vx)
         ahead = self.settings.block_ahead_m
         x, y = self.position
         self._marks.append((x + ahead * math.cos(way), y + ahead * math.sin(way)))

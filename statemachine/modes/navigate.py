@@ -78,7 +78,7 @@ class NavigateMode(Mode):
                 and heading is not None
                 and self.trail.settings.stall_marks
             ):
-                self.trail.block(heading, 1.0, 0.0)
+                self.trail.mark(heading)
             self.fire("trap", now, verdict.reason)
             return MotionCommand()
         if not tick.fresh:
