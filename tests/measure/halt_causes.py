@@ -16,9 +16,8 @@ import numpy as np
 
 from hal.perception import Perception
 from rover_fw.runtime.recording_reader import read_recording
-from rover_fw.runtime.trips import SupervisorEvent
-
-PROXIMITY = "lidar_proximity"
+from rover_fw.runtime.report import PROXIMITY_CHECK
+from rover_fw.runtime.trips import EventKind, SupervisorEvent
 
 
 def main() -> None:
@@ -36,8 +35,8 @@ def main() -> None:
                 last = record
             elif (
                 isinstance(record, SupervisorEvent)
-                and record.check == PROXIMITY
-                and record.kind.value == "trip"
+                and record.check == PROXIMITY_CHECK
+                and record.kind is EventKind.TRIP
                 and last is not None
             ):
                 trips += 1

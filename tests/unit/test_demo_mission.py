@@ -25,7 +25,7 @@ def _target_pixels_all_round(world: World, x: float, y: float) -> float:
     most = 0.0
     for k in range(24):
         world.set_robot_pose(x, y, k * math.pi / 12)
-        most = max(most, float(world.kind_image(world.render(320, 240).seg)["target"].mean()))
+        most = max(most, float(world.kind_mask(world.render(320, 240).seg, "target").mean()))
     return most
 
 
