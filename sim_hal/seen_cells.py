@@ -22,7 +22,7 @@ from scipy.stats import rankdata
 
 from sim_hal.world.occupancy import OccupancyMap
 
-BLOCK_ROWS = 512  # views are stacked into sparse blocks of at least this many rows
+BLOCK_ROWS = 64  # views are stacked into sparse blocks of at least this many rows
 
 
 class CellGrid:
@@ -54,20 +54,24 @@ class SeenViews:
         self.cells = cells
         self.gap_frames = gap_frames
         self.min_cosine = min_cosine
-        self._blocks: list[sp.csc_matrix] = []  # by cell columns: a query reads only its cells
+        # By cell columns, so a query reads only its cells; oldest first, each at least twice
+        # the rows of the next, so a long mission has few blocks (a query costs per block).
+        self._blocks: list[sp.csc_matrix] = []
         self._pending: list[sp.csr_matrix] = []
         self._seqs: list[int] = []  # camera frame of every stored row, in order
 
     def views(self, tiles: list[np.ndarray]) -> sp.csr_matrix:
         """Unit cell histograms (one row per tile) of each tile's flat cell indices."""
-        rows = np.repeat(np.arange(len(tiles)), [t.size for t in tiles])
+        n, size = len(tiles), self.cells.size
+        rows = np.repeat(np.arange(n, dtype=np.int64), [t.size for t in tiles])
         flat = np.concatenate(tiles) if tiles else np.zeros(0, np.int64)
-        counts = sp.csr_matrix(
-            (np.ones(flat.size), (rows, flat)), shape=(len(tiles), self.cells.size)
-        )
-        counts.sum_duplicates()
-        norms = np.sqrt(np.asarray(counts.multiply(counts).sum(axis=1)).ravel())
-        return sp.csr_matrix(sp.diags(1.0 / np.where(norms > 0, norms, 1.0)) @ counts)
+        keys, counts = np.unique(rows * size + flat, return_counts=True)  # sorted: row, then cell
+        row = keys // size
+        counts = counts.astype(np.float64)
+        norms = np.sqrt(np.bincount(row, counts * counts, minlength=n))  # exact: integer sums
+        inverse = 1.0 / np.where(norms > 0, norms, 1.0)
+        indptr = np.searchsorted(row, np.arange(n + 1))
+        return sp.csr_matrix((counts * inverse[row], keys % size, indptr), shape=(n, size))
 
     def best_cosine(self, views: sp.csr_matrix, seq: int) -> np.ndarray:
         """Per tile, its best cosine with a view at least ``gap_frames`` frames before ``seq``."""
@@ -98,8 +102,11 @@ class SeenViews:
         self._pending.append(views)
         self._seqs.extend([seq] * views.shape[0])
         if sum(b.shape[0] for b in self._pending) >= BLOCK_ROWS:
-            self._blocks.append(sp.csc_matrix(sp.vstack(self._pending)))
+            block = sp.vstack(self._pending)
             self._pending = []
+            while self._blocks and self._blocks[-1].shape[0] < 2 * block.shape[0]:
+                block = sp.vstack([self._blocks.pop(), block])  # rows stay in frame order
+            self._blocks.append(sp.csc_matrix(block))
 
 
 def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:

@@ -20,7 +20,7 @@ from typing import Self
 
 import numpy as np
 
-from hal.kinematics import Drive, Kinematics
+from hal.kinematics import Drive
 from hal.types import Attitude, ImuSample, Pose
 from sim_hal.settings import SimSettings
 from sim_hal.world.engine import Backend, CameraImage, Engine
@@ -65,6 +65,7 @@ class World:
             clearance = self.config.geometry.robot_radius_m + PLACEMENT_MARGIN_M
             self.places = with_default_places(self.free_space, self.places, clearance)
         self.rng = np.random.default_rng(sim.seed)
+        self.drive = Drive(self.config.geometry)  # built once: its pseudo-inverse costs an SVD
         self._lock = threading.RLock()
         self.engine = Engine(backend or sim.render_backend)
         try:
@@ -307,12 +308,12 @@ class World:
         rims = np.asarray(rim_speeds, dtype=float)
         if rims.shape != (4,) or not np.all(np.isfinite(rims)):
             raise ValueError(f"need four finite rim speeds, got {rim_speeds!r}")
-        vx, vy, wz = Kinematics.from_geometry(self.config.geometry).to_body(rims)
+        vx, vy, wz = self.drive.kinematics.to_body(rims)
         return self.step(dt, vx, vy, wz)
 
     def step_motor_rpm(self, dt: float, rpm: Sequence[float]) -> Motion:
         """Advance with four motor rpm, rover-forward sign (``sim_hal.esc`` ``rover_motor_rpm``)."""
-        rims = Drive(self.config.geometry).motor_rpm_to_rim(np.asarray(rpm, dtype=float))
+        rims = self.drive.motor_rpm_to_rim(np.asarray(rpm, dtype=float))
         return self.step_wheels(dt, rims)
 
     @property

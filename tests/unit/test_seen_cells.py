@@ -54,7 +54,7 @@ def test_a_view_counts_as_seen_only_from_frames_at_least_the_gap_before() -> Non
 
 def test_views_spill_over_into_more_blocks() -> None:
     seen = SeenViews(CellGrid(grid(), 0.5), gap_frames=1, min_cosine=0.85)
-    for seq in range(300):  # 600 rows: one full block and some pending
+    for seq in range(300):  # 600 rows: merged blocks and some pending
         seen.add(views_of(seen, [seq % 20], [seq % 20 + 1]), seq)
     assert seen.seen(views_of(seen, [3], [25]), 300).tolist() == [True, False]
     early = seen.best_cosine(views_of(seen, [3]), 2)  # only frames 0 and 1 count
