@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from rover_fw.runtime.contacts import CONTACT_GAP_S, ContactEpisode
+from rover_fw.runtime.failsafes import LidarProximity
 from statemachine.table import (
     DONE,
     FAILED,
@@ -52,7 +53,7 @@ REVISIT_CELL_M = 0.5
 #: path earlier (a straight pass through one cell is at most its diagonal, 0.71 m)
 REVISIT_RECENT_M = 1.0
 #: the supervisor check whose trips are the kill-switch's halts
-PROXIMITY_CHECK = "lidar_proximity"
+PROXIMITY_CHECK = LidarProximity.name
 #: margin (m) around everything the trajectory plot must show
 PLOT_PAD_M = 1.0
 

@@ -401,12 +401,12 @@ class Supervisor:
     @property
     def proximity_halted(self) -> bool:
         with self._lock:
-            return self._book.get("lidar_proximity") is not None
+            return self._book.get(LidarProximity.name) is not None
 
     def proximity_halt_s(self) -> float:
         """Seconds the LiDAR proximity halt has held without a break (trap detection)."""
         with self._lock:
-            trip = self._book.get("lidar_proximity")
+            trip = self._book.get(LidarProximity.name)
             return 0.0 if trip is None else max(self._clock.now() - trip.since, 0.0)
 
     @property

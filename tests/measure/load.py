@@ -35,12 +35,13 @@ from drivers.clock import SystemClock
 from hal.types import Frame, MotionCommand, WheelCommand
 from rover_fw.config.schema import RoverConfig
 from rover_fw.runtime.devices import DeviceSet
+from rover_fw.runtime.failsafes import EStop, LidarProximity
 from rover_fw.runtime.firmware import Firmware
 from rover_fw.runtime.trips import EventKind
 from tests.support import FakeCamera, FakeEsc, FakeFc, FakeLidar, ScriptedPerception, perception
 from tests.support.links import free_udp_port
 
-CAUSED = ("lidar_proximity", "estop")  # the holds this script causes itself
+CAUSED = (LidarProximity.name, EStop.name)  # the holds this script causes itself
 FULL_AHEAD = MotionCommand(vx=0.3)
 BURNER = "while True: pass"
 
