@@ -61,6 +61,28 @@ def test_views_spill_over_into_more_blocks() -> None:
     assert early[0] == 0.0
 
 
+def test_merged_blocks_give_every_earlier_view_and_no_later_one() -> None:
+    """Over a mission's worth of frames (blocks merging as they fill), the best cosine is
+    the brute-force maximum over the views at least the gap before, and a cell seen only
+    later than that is not seen."""
+    seen = SeenViews(CellGrid(grid(), 0.5), gap_frames=7, min_cosine=0.85)
+    rng = np.random.default_rng(5)
+    size = seen.cells.size
+    kept: list[np.ndarray] = []  # dense rows, with the frame of each
+    frames: list[int] = []
+    for seq in range(400):  # 2,400 rows: blocks of 64 merged up to 1,024 and more
+        corner = int(rng.integers(0, size - 8))
+        tiles = [corner + rng.integers(0, 8, size=int(rng.integers(0, 12))) for _ in range(6)]
+        views = seen.views(tiles)
+        dense = views.toarray()
+        old = np.array(kept)[np.array(frames) <= seq - 7] if kept else np.zeros((0, size))
+        expected = (old @ dense.T).max(axis=0, initial=0.0) if len(old) else np.zeros(6)
+        assert np.allclose(seen.best_cosine(views, seq), expected, atol=1e-12), seq
+        seen.add(views, seq)
+        kept.extend(dense)
+        frames.extend([seq] * 6)
+
+
 def brute_auc(scores: np.ndarray, labels: np.ndarray) -> float:
     """Share of (positive, negative) pairs ordered right, ties counting one half."""
     pos, neg = scores[labels], scores[~labels]
