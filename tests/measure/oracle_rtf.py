@@ -3,12 +3,11 @@
 ``python -m tests.measure.oracle_rtf [--map MAP] [--target-at PLACE] [--sim-s S]
 [--repeat N] [--out DIR]`` runs the same lockstep mission (oracle perception, the
 default config) for ``S`` simulated seconds, alternating the oracle's render
-(``sim.oracle.render_*``: 128 x 96 TinyRenderer, the default) with its former size
-(160 x 120) and with the camera's own (640 x 480 on ``sim.render_backend``), ``N``
-times each, and prints the real-time factor (simulated / wall seconds, the world's
-start-up included) of each run and the ratio of the default's median to each other's.
-The bear stands out of sight (``north_bay`` by default) so every run lasts the whole
-``S``. Side by side in one run: the host's load hits all alike.
+(``sim.oracle.render_*``: 128 x 96 TinyRenderer, the default) with the camera's own
+(640 x 480 on ``sim.render_backend``, as before), ``N`` times each, and prints the
+real-time factor (simulated / wall seconds, the world's start-up included) of each run and the
+ratio of the medians. The bear stands out of sight (``north_bay`` by default) so every
+run lasts the whole ``S``. Side by side in one run: the host's load hits both alike.
 """
 
 from __future__ import annotations
@@ -28,7 +27,6 @@ BUNDLED = "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 ORACLE = OracleSettings()
 RENDERS = {
     f"oracle {ORACLE.render_width}x{ORACLE.render_height} {ORACLE.render_backend}": {},
-    "oracle 160x120 tiny": {"render_width": 160, "render_height": 120, "render_backend": "tiny"},
     "camera 640x480 auto": {"render_width": 640, "render_height": 480, "render_backend": "auto"},
 }
 
@@ -67,10 +65,9 @@ def main() -> None:
             rtf[name].append(factor)
             print(f"run {k}: {name}: RTF {factor:.2f}", flush=True)
     medians = {name: statistics.median(values) for name, values in rtf.items()}
+    small, full = medians.values()
     print(f"median RTF: {', '.join(f'{n} {m:.2f}' for n, m in medians.items())}")
-    default, *others = medians
-    for name in others:
-        print(f"{default} / {name}: {medians[default] / medians[name]:.2f}x")
+    print(f"small render / full render: {small / full:.2f}x")
 
 
 if __name__ == "__main__":
