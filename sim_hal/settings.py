@@ -29,8 +29,8 @@ class OracleSettings(Section):
     truth_cell_m: Annotated[float, Field(gt=0, le=5)] = 0.5
     truth_gap_s: NonNegative = 3.0
     truth_min_cosine: Annotated[float, Field(gt=0, le=1)] = 0.85
-    render_width: Annotated[int, Field(ge=32, le=4096)] = 128
-    render_height: Annotated[int, Field(ge=32, le=4096)] = 96
+    render_width: Annotated[int, Field(ge=32, le=4096)] = 160
+    render_height: Annotated[int, Field(ge=32, le=4096)] = 120
     render_backend: Literal["auto", "egl", "tiny"] = "tiny"
 
     @model_validator(mode="after")

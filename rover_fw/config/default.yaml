@@ -248,9 +248,9 @@ sim:                                    # the simulated world behind the sim dev
     truth_cell_m: 0.5                   # ground truth for the familiarity AUC: the map cells (about this size) a tile saw;
     truth_gap_s: 3.0                    # ... a tile looks at a seen place when a tile at least this much earlier (familiarity.settle_s)
     truth_min_cosine: 0.85              # ... saw nearly the same cells: histogram cosine at least this
-    render_width: 128                   # the sim camera renders this small when the oracle perceives (its tile scores
-    render_height: 96                   # ... are fractions: 640 x 480 gives the same within 0.02, docs/sim.md)
-    render_backend: tiny                # renderer for oracle missions: TinyRenderer is the fastest here (docs/sim.md has the costs per size)
+    render_width: 160                   # the sim camera renders this small when the oracle perceives (its tile scores
+    render_height: 120                  # ... are fractions: 640 x 480 gives the same within 0.01, docs/sim.md)
+    render_backend: tiny                # renderer for oracle missions: TinyRenderer costs 38 ms a frame at 160 x 120 here, EGL (llvmpipe) 77 ms
 
 gcs:
   # Ground-station link: the rover as a MAVLink 2 ground rover (MAVProxy, QGroundControl); docs/gcs.md

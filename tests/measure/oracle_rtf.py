@@ -3,7 +3,7 @@
 ``python -m tests.measure.oracle_rtf [--map MAP] [--target-at PLACE] [--sim-s S]
 [--repeat N] [--out DIR]`` runs the same lockstep mission (oracle perception, the
 default config) for ``S`` simulated seconds, alternating the oracle's render
-(``sim.oracle.render_*``: 128 x 96 TinyRenderer, the default) with the camera's own
+(``sim.oracle.render_*``: 160 x 120 TinyRenderer, the default) with the camera's own
 (640 x 480 on ``sim.render_backend``, as before), ``N`` times each, and prints the
 real-time factor (simulated / wall seconds, the world's start-up included) of each run and the
 ratio of the medians. The bear stands out of sight (``north_bay`` by default) so every
@@ -21,12 +21,10 @@ from pathlib import Path
 from rover_fw.config.schema import RoverConfig
 from rover_fw.eval.firmware_trial import DEFAULT_TARGET
 from rover_fw.eval.sim_mission import run_sim_mission
-from sim_hal.settings import OracleSettings
 
 BUNDLED = "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
-ORACLE = OracleSettings()
 RENDERS = {
-    f"oracle {ORACLE.render_width}x{ORACLE.render_height} {ORACLE.render_backend}": {},
+    "oracle 160x120 tiny": {},
     "camera 640x480 auto": {"render_width": 640, "render_height": 480, "render_backend": "auto"},
 }
 
