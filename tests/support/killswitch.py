@@ -17,7 +17,9 @@ from collections.abc import Callable
 from hal.types import MotionCommand, Pose
 from rover_fw.config.schema import RoverConfig
 from rover_fw.runtime.contacts import ContactEpisode, ContactLog, ControlView
+from rover_fw.runtime.report import PROXIMITY_CHECK
 from rover_fw.runtime.supervisor import Supervisor
+from rover_fw.runtime.trips import EventKind
 from sim_hal.clock import SimClock
 from sim_hal.direct.esc import DirectEscBus
 from sim_hal.direct.fc import DirectFlightController
@@ -94,7 +96,7 @@ class KillSwitchRig:
     def halts(self) -> int:
         """LiDAR kill-switch halts so far."""
         events = self.supervisor.events()
-        return sum(1 for e in events if e.kind == "trip" and e.check == "lidar_proximity")
+        return sum(1 for e in events if e.kind is EventKind.TRIP and e.check == PROXIMITY_CHECK)
 
     def episodes(self) -> list[ContactEpisode]:
         return self.log.episodes(started_at=0.0)
