@@ -19,6 +19,11 @@ def column_bearings(cols: int, hfov_rad: float) -> np.ndarray:
     return (0.5 - centres) * hfov_rad
 
 
+def ahead_columns(cols: int, hfov_rad: float) -> np.ndarray:
+    """The columns straight ahead: centre within half a column of bearing 0 (1 or 2 of them)."""
+    return np.abs(column_bearings(cols, hfov_rad)) <= hfov_rad / (2 * cols) + 1e-9
+
+
 def column_softmax(
     score: np.ndarray, hfov_rad: float, temperature: float
 ) -> tuple[np.ndarray, float]:

@@ -31,6 +31,7 @@ from hal.perception import Perception
 from hal.types import Attitude, MotionCommand, Pose
 from statemachine.ablation import fix_familiarity
 from statemachine.backup import BackUp
+from statemachine.blank_walls import distrust_blank_columns
 from statemachine.heading import HeadingHold
 from statemachine.limiter import CommandLimiter
 from statemachine.look_around import LookAroundResult, LookAroundScan
@@ -273,7 +274,8 @@ class Mission:
             return None
         self.health.count("perception")
         self._perception_at = now
-        return fix_familiarity(perception, self.config.ablation.familiarity_fixed)
+        seen = distrust_blank_columns(perception, self.config.blank_walls.column_std)
+        return fix_familiarity(seen, self.config.ablation.familiarity_fixed)
 
     def _tick(
         self, now: float, perception: Perception | None = None, forward_range: float | None = None

@@ -18,7 +18,7 @@ import numpy as np
 from hal.perception import Perception
 from hal.settings import Geometry
 from hal.types import MotionCommand
-from statemachine.angles import column_bearings, column_softmax, row_weights
+from statemachine.angles import ahead_columns, column_bearings, column_softmax, row_weights
 from statemachine.settings import Mixer
 from statemachine.trail import discount
 
@@ -32,7 +32,13 @@ class MixerTrace:
     weights: np.ndarray  # softmax p_c
     bearing: float  # theta*, rad, CCW positive
     navigability: float  # g: navigability of the chosen way
+    ahead: float  # near-row navigability straight ahead (the worst of the middle columns)
     balance: float  # beta in [-1, 1], positive: more free space on the left
+
+
+def speed_share(navigability: float, stop: float) -> float:
+    """Share of the cruise speed: 0 at or below ``stop``, rising linearly to 1 at 1."""
+    return float(np.clip((navigability - stop) / (1.0 - stop), 0.0, 1.0))
 
 
 class MotionMixer:
@@ -74,6 +80,7 @@ class MotionMixer:
             weights=weights,
             bearing=bearing,
             navigability=float(weights @ nav),
+            ahead=float(p.navigability[0, ahead_columns(p.cols, self.hfov)].min()),
             balance=balance,
         )
 
@@ -86,8 +93,10 @@ class MotionMixer:
         s = self.settings
         t = self.trace(p, penalty)
         self.last_trace = t
-        go = np.clip((t.navigability - s.min_navigability) / (1.0 - s.min_navigability), 0.0, 1.0)
-        speed = self.cruise_speed * float(go) * max(math.cos(t.bearing), 0.0)
+        go = speed_share(t.navigability, s.min_navigability)
+        if s.ahead_min_navigability is not None:  # the body drives forward, into what is ahead
+            go = min(go, speed_share(t.ahead, s.ahead_min_navigability))
+        speed = self.cruise_speed * go * max(math.cos(t.bearing), 0.0)
         if self.omni:
             vy = s.centering_gain * t.balance * speed
             yaw_rate = s.yaw_gain * t.bearing

@@ -34,6 +34,7 @@ class Mixer(Section):
     centering_gain: NonNegative = 0.25
     speed_fraction: Fraction = 0.5
     min_navigability: Annotated[float, Field(ge=-1, lt=1)] = -0.6
+    ahead_min_navigability: Annotated[float, Field(ge=-1, lt=1)] | None = -0.9
     stale_perception_s: Positive = 1.5
 
 
@@ -107,6 +108,7 @@ class TargetLock(Section):
     steer_temperature: Positive = 0.2
     retry_after_trap_s: NonNegative = 10.0
     arrive_speed_fraction: Fraction = 0.3
+    ahead_min_navigability: Annotated[float, Field(ge=-1, lt=1)] | None = -0.9
 
     @model_validator(mode="after")
     def _hysteresis(self) -> TargetLock:
@@ -116,6 +118,10 @@ class TargetLock(Section):
                 f"detect_threshold {self.detect_threshold}"
             )
         return self
+
+
+class BlankWalls(Section):
+    column_std: NonNegative | None = 10.0
 
 
 class Ablation(Section):
@@ -147,6 +153,8 @@ class MissionConfig(Protocol):
     def trail(self) -> Trail: ...
     @property
     def target_lock(self) -> TargetLock: ...
+    @property
+    def blank_walls(self) -> BlankWalls: ...
     @property
     def ablation(self) -> Ablation: ...
     @property

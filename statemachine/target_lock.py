@@ -20,7 +20,8 @@ import numpy as np
 
 from hal.perception import Perception
 from hal.types import MotionCommand
-from statemachine.angles import column_bearings, column_softmax
+from statemachine.angles import ahead_columns, column_bearings, column_softmax
+from statemachine.mixer import speed_share
 from statemachine.settings import TargetLock as TargetLockSettings
 from statemachine.ties import side
 from statemachine.trail import discount
@@ -104,8 +105,8 @@ class TargetLockBehaviour:
         self._command = MotionCommand(stamp=now)
 
     def ahead(self, cols: int) -> np.ndarray:
-        """The columns straight ahead: centre within half a column of bearing 0."""
-        return np.abs(column_bearings(cols, self.hfov)) <= self.hfov / (2 * cols) + 1e-9
+        """The columns straight ahead (:func:`~statemachine.angles.ahead_columns`)."""
+        return ahead_columns(cols, self.hfov)
 
     def near_ahead(self, p: Perception) -> float:
         """Best target score of the near row straight ahead."""
@@ -140,6 +141,9 @@ class TargetLockBehaviour:
                 speed = self.approach_speed * max(math.cos(bearing), 0.0)
                 if self.near_ahead(p) >= s.success_threshold:  # arriving: let success come
                     speed *= s.arrive_speed_fraction  # before the kill-switch's reach does
+                elif s.ahead_min_navigability is not None:  # not the bear ahead: a post
+                    ahead = float(p.navigability[0, self.ahead(p.cols)].min())
+                    speed *= speed_share(ahead, s.ahead_min_navigability)
                 self._command = MotionCommand(
                     vx=speed, yaw_rate=s.yaw_gain * bearing, stamp=now, source_stamp=p.stamp
                 )

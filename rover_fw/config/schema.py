@@ -25,6 +25,7 @@ from rover_fw.config.gcs_endpoint import parse_endpoint
 from sim_hal.settings import SimSettings
 from statemachine.settings import (
     Ablation,
+    BlankWalls,
     Limits,
     LookAround,
     Mixer,
@@ -238,6 +239,7 @@ class RoverConfig(SimSettings):
     look_around: LookAround = LookAround()
     trail: Trail = Trail()
     target_lock: TargetLock = TargetLock()
+    blank_walls: BlankWalls = BlankWalls()
     ablation: Ablation = Ablation()
     gcs: Gcs = Gcs()
     deploy: Deploy = Deploy()

@@ -102,6 +102,27 @@ def test_min_navigability_sets_where_speed_reaches_zero() -> None:
     assert mixer(min_navigability=0.5).mix(grid([0.75] * 3), 0.0).vx == pytest.approx(0.5)
 
 
+def test_blocked_ahead_stops_forward_motion_while_turning_to_the_free_way() -> None:
+    # near row: post straight ahead, far row open beyond it; the right column free
+    nav = np.array([[-0.3, -0.9, 0.9], [0.9, 0.9, 0.9]])
+    p = Perception(nav, np.zeros((2, 3)), np.zeros((2, 3)), np.full((2, 3), 50.0), 0.0)
+    off = mixer(ahead_min_navigability=None).mix(p, 0.0)
+    assert off.vx > 0.3  # the chosen way's navigability alone drives on into the post
+    gated = mixer(ahead_min_navigability=-0.8)
+    cmd = gated.mix(p, 0.0)
+    assert cmd.vx == 0.0 and cmd.vy == 0.0
+    assert cmd.yaw_rate == pytest.approx(off.yaw_rate) and cmd.yaw_rate < -0.1
+    assert gated.last_trace is not None and gated.last_trace.ahead == pytest.approx(-0.9)
+    # clear ahead, the gate gives way to the chosen way's rule
+    assert gated.mix(grid([0.6, 0.6, 0.6]), 0.0).vx == pytest.approx(0.75)
+
+
+def test_blocked_ahead_on_an_even_grid_takes_the_worse_middle_column() -> None:
+    nav = np.array([[0.9, 0.9, -0.9, 0.9]])
+    p = Perception(nav, np.zeros((1, 4)), np.zeros((1, 4)), np.full((1, 4), 50.0), 0.0)
+    assert mixer(ahead_min_navigability=-0.8).mix(p, 0.0).vx == 0.0
+
+
 def test_near_row_counts_more_than_far_row() -> None:
     nav = np.array([[0.8, 0.0, -0.8], [-0.8, 0.0, 0.8]])  # near row free left, far row free right
     p = Perception(nav, np.zeros((2, 3)), np.zeros((2, 3)), np.full((2, 3), 50.0), 0.0)
