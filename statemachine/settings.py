@@ -34,7 +34,7 @@ class Mixer(Section):
     centering_gain: NonNegative = 0.25
     speed_fraction: Fraction = 0.5
     min_navigability: Annotated[float, Field(ge=-1, lt=1)] = -0.6
-    ahead_min_navigability: Annotated[float, Field(ge=-1, lt=1)] | None = -0.9
+    ahead_min_navigability: Annotated[float, Field(ge=-1, lt=1)] | None = None
     stale_perception_s: Positive = 1.5
 
 
@@ -108,7 +108,7 @@ class TargetLock(Section):
     steer_temperature: Positive = 0.2
     retry_after_trap_s: NonNegative = 10.0
     arrive_speed_fraction: Fraction = 0.3
-    ahead_min_navigability: Annotated[float, Field(ge=-1, lt=1)] | None = -0.9
+    ahead_min_navigability: Annotated[float, Field(ge=-1, lt=1)] | None = None
 
     @model_validator(mode="after")
     def _hysteresis(self) -> TargetLock:
@@ -121,7 +121,7 @@ class TargetLock(Section):
 
 
 class BlankWalls(Section):
-    column_std: NonNegative | None = 10.0
+    column_std: NonNegative | None = None
 
 
 class Ablation(Section):

@@ -156,7 +156,7 @@ mixer:
   centering_gain: 0.25                  # sideways (omni) or yaw (differential) pull toward the freer side (0.5 slid the rover into posts beside the camera's view)
   speed_fraction: 0.5                   # cruise speed as a fraction of throttle_cap x max rim speed
   min_navigability: -0.6                # forward speed is zero at or below this navigability of the chosen way (oracle: an obstacle ~1.1 m ahead)
-  ahead_min_navigability: -0.9          # and at or below this near-row navigability straight ahead, where the body drives (oracle: ~0.7 m; null: off)
+  ahead_min_navigability: null          # and at or below this near-row navigability straight ahead, where the body drives (-0.9: ~0.7 m on the oracle; null: off; docs/decision.md)
   stale_perception_s: 1.5               # no perception newer than this -> navigate and target lock stop
 
 trap:
@@ -209,10 +209,10 @@ target_lock:
   steer_temperature: 0.2                # softmax temperature over D_c: the approach steers to the best column
   retry_after_trap_s: 10.0              # after a trap in target lock, no new lock for this long (0: lock again at once)
   arrive_speed_fraction: 0.3            # once the near-row target ahead reaches success_threshold, approach at this share of the speed
-  ahead_min_navigability: -0.9          # approaching anything but the target: no speed at or below this near-row navigability straight ahead (null: off)
+  ahead_min_navigability: null          # approaching anything but the target: no speed at or below this near-row navigability straight ahead (null: off)
 
 blank_walls:
-  column_std: 10.0                      # a tile column whose every tile's pixel std is below this reads as a wall (null: off)
+  column_std: null                      # a tile column whose every tile's pixel std is below this reads as a wall (null: off)
 
 ablation:
   look_around: true                     # false: no look-around at all; start drives ahead, a trap fails the mission

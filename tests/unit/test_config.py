@@ -162,3 +162,17 @@ def test_cli_version_and_help() -> None:
     assert out.returncode == 0 and out.stdout.startswith("rover-fw ")
     out = _cli("--help")
     assert out.returncode == 0 and "config" in out.stdout
+
+
+DOCS_CONFIGS = sorted(
+    p
+    for p in (Path(__file__).resolve().parents[2] / "docs/eval").glob("*.yaml")
+    if "SRC" not in yaml.safe_load(p.read_text())  # pairs manifests, not rover configs
+)
+
+
+@pytest.mark.parametrize("path", DOCS_CONFIGS, ids=lambda p: p.name)
+def test_the_configs_the_docs_run_are_valid(path: Path) -> None:
+    """docs/eval.md's commands pass these to --config: a renamed key must fail here."""
+    config = load_config(path)
+    assert config.limits.time_limit_s == 300.0

@@ -106,7 +106,7 @@ def test_blocked_ahead_stops_forward_motion_while_turning_to_the_free_way() -> N
     # near row: post straight ahead, far row open beyond it; the right column free
     nav = np.array([[-0.3, -0.9, 0.9], [0.9, 0.9, 0.9]])
     p = Perception(nav, np.zeros((2, 3)), np.zeros((2, 3)), np.full((2, 3), 50.0), 0.0)
-    off = mixer(ahead_min_navigability=None).mix(p, 0.0)
+    off = mixer().mix(p, 0.0)  # off by default
     assert off.vx > 0.3  # the chosen way's navigability alone drives on into the post
     gated = mixer(ahead_min_navigability=-0.8)
     cmd = gated.mix(p, 0.0)

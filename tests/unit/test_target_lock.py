@@ -30,7 +30,7 @@ def behaviour(**settings: float | None) -> TargetLockBehaviour:
 
 
 def test_arriving_slows_down_so_success_comes_before_the_kill_switch() -> None:
-    far_off = behaviour(ahead_min_navigability=None).update(0.1, seen([-0.4, 0.5, -0.4]), 2.0)
+    far_off = behaviour().update(0.1, seen([-0.4, 0.5, -0.4]), 2.0)
     close = behaviour().update(0.1, seen([-0.4, 0.7, -0.4]), 2.0)  # >= success_threshold
     assert far_off.command.vx == pytest.approx(0.6)
     assert close.command.vx == pytest.approx(0.6 * TargetLock().arrive_speed_fraction)
@@ -40,12 +40,13 @@ def test_arriving_slows_down_so_success_comes_before_the_kill_switch() -> None:
 def test_the_approach_slows_with_what_is_ahead_but_not_for_the_target_itself() -> None:
     """A post straight ahead stops the approach; the bear filling the view does not."""
     post = perception(0.0, nav=[[0.6, -0.9, 0.6], [0.6, 0.6, 0.6]], target=[[-0.4, 0.4, -0.4]] * 2)
-    assert behaviour().update(0.1, post, 2.0).command.vx == 0.0
-    assert behaviour(ahead_min_navigability=None).update(0.1, post, 2.0).command.vx > 0.3
-    open_way = behaviour().update(0.1, seen([-0.4, 0.5, -0.4]), 2.0)  # nav 0.5 ahead
+    gated = {"ahead_min_navigability": -0.9}
+    assert behaviour(**gated).update(0.1, post, 2.0).command.vx == 0.0
+    assert behaviour().update(0.1, post, 2.0).command.vx > 0.3  # off by default
+    open_way = behaviour(**gated).update(0.1, seen([-0.4, 0.5, -0.4]), 2.0)  # nav 0.5 ahead
     assert open_way.command.vx == pytest.approx(0.6 * (0.5 + 0.9) / (1 + 0.9))
     bear = perception(0.0, nav=[[0.6, -0.9, 0.6], [0.6, 0.6, 0.6]], target=[[-0.4, 0.9, -0.4]] * 2)
-    arriving = behaviour().update(0.1, bear, 2.0).command.vx
+    arriving = behaviour(**gated).update(0.1, bear, 2.0).command.vx
     assert arriving == pytest.approx(0.6 * TargetLock().arrive_speed_fraction)
 
 
@@ -85,7 +86,7 @@ def test_steers_to_the_target_column(near: list[float], sign: int) -> None:
 
 
 def test_centred_target_is_approached_straight() -> None:
-    step = behaviour(ahead_min_navigability=None).update(0.1, seen([-0.4, 0.25, -0.4]), None)
+    step = behaviour().update(0.1, seen([-0.4, 0.25, -0.4]), None)
     assert step.command.yaw_rate == pytest.approx(0.0)
     assert step.command.vx == pytest.approx(0.6)
     assert not step.success and not step.lost
