@@ -9,7 +9,8 @@ column plain. The behaviours then see that column's navigability as a wall's (-1
 so the mixer does not drive into it and the look-around does not rank it. Measured
 on recordings of the paper's scene (docs/decision.md): of the frames whose middle
 column was plain in both rows and scored navigable, 99 % had the LiDAR's forward
-range under 1.2 m.
+range under 1.2 m. Off by default (``blank_walls.column_std: null``): in whole missions it
+did not pay on the depot (docs/decision.md).
 """
 
 from __future__ import annotations
