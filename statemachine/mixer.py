@@ -36,6 +36,11 @@ class MixerTrace:
     balance: float  # beta in [-1, 1], positive: more free space on the left
 
 
+def navigability_ahead(p: Perception, hfov_rad: float) -> float:
+    """Near-row navigability straight ahead, where the body drives: the worse middle column."""
+    return float(p.navigability[0, ahead_columns(p.cols, hfov_rad)].min())
+
+
 def speed_share(navigability: float, stop: float) -> float:
     """Share of the cruise speed: 0 at or below ``stop``, rising linearly to 1 at 1."""
     return float(np.clip((navigability - stop) / (1.0 - stop), 0.0, 1.0))
@@ -80,7 +85,7 @@ class MotionMixer:
             weights=weights,
             bearing=bearing,
             navigability=float(weights @ nav),
-            ahead=float(p.navigability[0, ahead_columns(p.cols, self.hfov)].min()),
+            ahead=navigability_ahead(p, self.hfov),
             balance=balance,
         )
 

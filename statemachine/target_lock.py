@@ -21,7 +21,7 @@ import numpy as np
 from hal.perception import Perception
 from hal.types import MotionCommand
 from statemachine.angles import ahead_columns, column_bearings, column_softmax
-from statemachine.mixer import speed_share
+from statemachine.mixer import navigability_ahead, speed_share
 from statemachine.settings import TargetLock as TargetLockSettings
 from statemachine.ties import side
 from statemachine.trail import discount
@@ -142,7 +142,7 @@ class TargetLockBehaviour:
                 if self.near_ahead(p) >= s.success_threshold:  # arriving: let success come
                     speed *= s.arrive_speed_fraction  # before the kill-switch's reach does
                 elif s.ahead_min_navigability is not None:  # not the bear ahead: a post
-                    ahead = float(p.navigability[0, self.ahead(p.cols)].min())
+                    ahead = navigability_ahead(p, self.hfov)
                     speed *= speed_share(ahead, s.ahead_min_navigability)
                 self._command = MotionCommand(
                     vx=speed, yaw_rate=s.yaw_gain * bearing, stamp=now, source_stamp=p.stamp
