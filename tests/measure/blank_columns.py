@@ -25,11 +25,11 @@ from rover_fw.runtime.channels import RunMetadata
 from rover_fw.runtime.failsafes.lidar import ScanViewer
 from rover_fw.runtime.recording_reader import read_recording
 from statemachine.angles import ahead_columns
+from statemachine.mixer import navigability_ahead
 
-AHEAD_FOV = 1.0  # rad; ahead_columns depends on the column count alone
 
-
-def viewer_and_band(config: RoverConfig) -> tuple[ScanViewer, float]:
+def from_config(config: RoverConfig) -> tuple[ScanViewer, float, float]:
+    """The supervisor's scan reader and forward band, and the camera's field of view (rad)."""
     viewer = ScanViewer(
         DeviceHealth(),
         mount_yaw_rad=float(np.deg2rad(config.lidar.mount_yaw_deg)),
@@ -37,7 +37,8 @@ def viewer_and_band(config: RoverConfig) -> tuple[ScanViewer, float]:
         max_range=config.lidar.max_range_m,
         min_valid_fraction=config.supervisor.lidar_min_valid_fraction,
     )
-    return viewer, config.geometry.robot_radius_m + config.supervisor.corridor_margin_m
+    band = config.geometry.robot_radius_m + config.supervisor.corridor_margin_m
+    return viewer, band, float(np.deg2rad(config.geometry.camera_hfov_deg))
 
 
 def main() -> None:
@@ -50,20 +51,19 @@ def main() -> None:
     frames = 0
     counts = {"near tile plain, far not": [0, 0], "every tile plain": [0, 0]}
     for path in args.recordings:
-        viewer, band = viewer_and_band(RoverConfig())
+        viewer, band, hfov = from_config(RoverConfig())
         scan: LaserScan | None = None
         for record in read_recording(path, strict=False):
             if isinstance(record, RunMetadata) and "config" in record.values:
-                viewer, band = viewer_and_band(
+                viewer, band, hfov = from_config(
                     RoverConfig.model_validate(json.loads(record.values["config"]))
                 )
             elif isinstance(record, LaserScan):
                 scan = record
             elif isinstance(record, Perception) and scan is not None:
                 frames += 1
-                middle = ahead_columns(record.cols, AHEAD_FOV)
-                plain = record.std[:, middle] < args.plain
-                if record.navigability[0, middle].min() <= args.navigable or not plain[0].all():
+                plain = record.std[:, ahead_columns(record.cols, hfov)] < args.plain
+                if navigability_ahead(record, hfov) <= args.navigable or not plain[0].all():
                     continue
                 key = "every tile plain" if plain.all() else "near tile plain, far not"
                 ahead = viewer.view(scan).range_ahead(band)

@@ -22,9 +22,9 @@ from rover_fw.runtime.channels import StateTransition
 from rover_fw.runtime.recording_reader import read_recording
 from rover_fw.runtime.report import PROXIMITY_CHECK
 from rover_fw.runtime.trips import EventKind, SupervisorEvent
-from statemachine.angles import ahead_columns
+from statemachine.mixer import navigability_ahead
 
-AHEAD_FOV = 1.0  # rad; ahead_columns depends on the column count alone
+AHEAD_FOV = 1.0  # rad; which columns are straight ahead depends on their count alone
 
 
 def main() -> None:
@@ -60,8 +60,7 @@ def main() -> None:
                     blank += 1
                 if abs(float(record.details.get("vy", 0.0))) > args.sideways:
                     sideways += 1
-                ahead = last.navigability[0, ahead_columns(last.cols, AHEAD_FOV)].min()
-                if ahead <= args.blocked:
+                if navigability_ahead(last, AHEAD_FOV) <= args.blocked:
                     seen_ahead[state] += 1
     by_state = ", ".join(f"{n} in {s}" for s, n in seen_ahead.most_common()) or "none"
     print(

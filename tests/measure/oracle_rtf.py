@@ -21,10 +21,12 @@ from pathlib import Path
 from rover_fw.config.schema import RoverConfig
 from rover_fw.eval.firmware_trial import DEFAULT_TARGET
 from rover_fw.eval.sim_mission import run_sim_mission
+from sim_hal.settings import OracleSettings
 
 BUNDLED = "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
+ORACLE = OracleSettings()
 RENDERS = {
-    "oracle 160x120 tiny": {},
+    f"oracle {ORACLE.render_width}x{ORACLE.render_height} {ORACLE.render_backend}": {},
     "camera 640x480 auto": {"render_width": 640, "render_height": 480, "render_backend": "auto"},
 }
 

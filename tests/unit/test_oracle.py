@@ -16,6 +16,7 @@ from rover_fw.middleware.familiarity import FamiliarityMiddleware, FamiliaritySe
 from sim_hal.camera import SimCamera
 from sim_hal.clock import SimClock
 from sim_hal.oracle import TARGET_UNSEEN, Oracle
+from sim_hal.settings import OracleSettings
 from sim_hal.world import OccupancyMap, World
 from sim_hal.world.engine import CameraImage
 from sim_hal.world.occupancy import OCCUPIED
@@ -90,10 +91,11 @@ def test_textureless_walls_fool_the_oracle_when_configured() -> None:
 def test_the_small_render_scores_like_the_full_one() -> None:
     """Oracle missions render at sim.oracle.render_width x render_height (160 x 120)."""
     truths = []
+    size = OracleSettings()
     with hall(load_config_text(EXACT)) as world:
         world.set_robot_pose(-3.0, 0.5, 0.2)
         world.place_target((-1.2, 0.3))
-        for width, height in ((640, 480), (160, 120)):
+        for width, height in ((640, 480), (size.render_width, size.render_height)):
             camera = SimCamera(world, SimClock(), width=width, height=height)
             oracle = Oracle(camera)
             truths.append(oracle.truth(oracle.view_of(camera.capture())))
