@@ -8,7 +8,9 @@ the direction of the motion that was blocked, then hands over to the recovery
 look-around. It uses no LiDAR: the supervisor still judges every command, and returns
 behind the centre never block moving away from them, so backing away from the
 obstacle that halted the rover is allowed unless something stands behind it. Then
-the supervisor halts the back-up and the timeout ends it.
+the kill-switch halts the back-up and, as Nav2's ``BackUp`` fails on a collision
+ahead, the back-up ends there: resumed after each halt it ran into the same thing
+every 0.55 s until its timeout, a burst of kill-switch halts for nothing.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ class BackUp:
         self._direction = (0.0, 0.0)
         self._started = 0.0
         self._from_distance = 0.0
+        self._blocked = False
         self.travelled = 0.0
 
     @property
@@ -67,16 +70,25 @@ class BackUp:
         self._direction = direction
         self._started = now
         self._from_distance = distance
+        self._blocked = False
         self.travelled = 0.0
 
     def cancel(self) -> None:
         self.active = False
+
+    def block(self) -> None:
+        """The kill-switch halted the back-up: something stands behind too, so it ends."""
+        self._blocked = self.active
 
     def update(self, now: float, distance: float) -> BackUpStep:
         """The back-up command, or ``done`` once far enough or out of time."""
         s = self.settings
         self.travelled = max(distance - self._from_distance, 0.0)
         elapsed = now - self._started
+        if self._blocked:
+            self.active = False
+            reason = f"back-up halted by the kill-switch at {self.travelled:.2f} m"
+            return BackUpStep(MotionCommand(), True, reason)
         if self.travelled >= s.backup_distance_m:
             self.active = False
             return BackUpStep(

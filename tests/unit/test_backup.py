@@ -101,16 +101,36 @@ def test_bumping_into_an_obstacle_backs_away_then_looks_around() -> None:
     assert rover.distance - start == pytest.approx(RoverConfig().trap.backup_distance_m, abs=0.03)
 
 
-def test_a_halt_during_the_back_up_pauses_it_and_the_timeout_still_ends_it() -> None:
-    rover = new_rover()
+def start_backing_up(rover: MissionRig) -> None:
     navigating_forward(rover)
     bump(rover, 3)
     for _ in range(round(RoverConfig().trap.settle_s / 0.1) + 1):
         rover.tick()
     assert rover.mission.backup.active and rover.tick().vx < 0
-    # something behind it as well: the supervisor halts the back-up, longer than its timeout
-    for _ in range(round(RoverConfig().trap.backup_timeout_s / 0.1) + 5):
+
+
+def test_a_kill_switch_halt_ends_the_back_up_and_the_look_around_starts() -> None:
+    rover = new_rover()
+    start_backing_up(rover)
+    # something behind it as well: the kill-switch halts the back-up for 0.5 s
+    for _ in range(5):
         rover.tick(halted=True)
+    assert rover.mission.state == HALTED and rover.mission.halted_from == TRAPPED
+    rover.until(LOOK_AROUND, limit=10)
+    recover = rover.mission.last_transition
+    assert recover is not None and recover.trigger == "recover"
+    assert "back-up halted by the kill-switch" in recover.reason
+    assert not rover.mission.backup.active
+    # no back-up command after the halt: only the turn in place of the look-around
+    assert all(c.vx == 0.0 and c.vy == 0.0 for c in rover.commands[-3:])
+
+
+def test_another_hold_during_the_back_up_pauses_it_and_the_timeout_still_ends_it() -> None:
+    rover = new_rover()
+    start_backing_up(rover)
+    # an FC link lost, say: not the way behind, so the back-up goes on after it
+    for _ in range(round(RoverConfig().trap.backup_timeout_s / 0.1) + 5):
+        rover.tick(halted=True, proximity=False)
     assert rover.mission.state == HALTED and rover.mission.halted_from == TRAPPED
     rover.until(LOOK_AROUND, limit=10)
     assert "timed out" in (rover.mission.last_transition.reason or "")  # type: ignore[union-attr]
