@@ -304,7 +304,7 @@ class Mission:
                     self._trapped.note_blocked(tick.now, self.last_command)
                     if tick.proximity and tick.heading is not None:
                         self.trail.block(tick.heading, self.last_command.vx, self.last_command.vy)
-                elif tick.proximity:  # trapped: the back-up ran into something too
+                elif state == TRAPPED and tick.proximity:  # the back-up ran into something
                     self.backup.block()
                 self._machine.fire("halt", tick.now, "supervisor halt asserted", by=SUPERVISOR)
                 return MotionCommand()
