@@ -19,9 +19,13 @@ def column_bearings(cols: int, hfov_rad: float) -> np.ndarray:
     return (0.5 - centres) * hfov_rad
 
 
-def ahead_columns(cols: int, hfov_rad: float) -> np.ndarray:
-    """The columns straight ahead: centre within half a column of bearing 0 (1 or 2 of them)."""
-    return np.abs(column_bearings(cols, hfov_rad)) <= hfov_rad / (2 * cols) + 1e-9
+def ahead_columns(cols: int) -> np.ndarray:
+    """The columns straight ahead: centre within half a column of bearing 0 (1 or 2 of them).
+
+    Column c's bearing is (cols - 1 - 2c) / (2 cols) of the field of view and half a column
+    is 1 / (2 cols) of it, so the field of view cancels and the test is on integers.
+    """
+    return np.abs(cols - 1 - 2 * np.arange(cols)) <= 1
 
 
 def column_softmax(

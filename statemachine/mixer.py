@@ -36,9 +36,9 @@ class MixerTrace:
     balance: float  # beta in [-1, 1], positive: more free space on the left
 
 
-def navigability_ahead(p: Perception, hfov_rad: float) -> float:
+def navigability_ahead(p: Perception) -> float:
     """Near-row navigability straight ahead, where the body drives: the worse middle column."""
-    return float(p.navigability[0, ahead_columns(p.cols, hfov_rad)].min())
+    return float(p.navigability[0, ahead_columns(p.cols)].min())
 
 
 def speed_share(navigability: float, stop: float) -> float:
@@ -85,7 +85,7 @@ class MotionMixer:
             weights=weights,
             bearing=bearing,
             navigability=float(weights @ nav),
-            ahead=navigability_ahead(p, self.hfov),
+            ahead=navigability_ahead(p),
             balance=balance,
         )
 

@@ -104,13 +104,9 @@ class TargetLockBehaviour:
         self.success_streak = 0
         self._command = MotionCommand(stamp=now)
 
-    def ahead(self, cols: int) -> np.ndarray:
-        """The columns straight ahead (:func:`~statemachine.angles.ahead_columns`)."""
-        return ahead_columns(cols, self.hfov)
-
     def near_ahead(self, p: Perception) -> float:
         """Best target score of the near row straight ahead."""
-        return float(p.target[0, self.ahead(p.cols)].max())
+        return float(p.target[0, ahead_columns(p.cols)].max())
 
     def _success(self, p: Perception, forward_range: float | None) -> bool:
         s = self.settings
@@ -142,7 +138,7 @@ class TargetLockBehaviour:
                 if self.near_ahead(p) >= s.success_threshold:  # arriving: let success come
                     speed *= s.arrive_speed_fraction  # before the kill-switch's reach does
                 elif s.ahead_min_navigability is not None:  # not the bear ahead: a post
-                    ahead = navigability_ahead(p, self.hfov)
+                    ahead = navigability_ahead(p)
                     speed *= speed_share(ahead, s.ahead_min_navigability)
                 self._command = MotionCommand(
                     vx=speed, yaw_rate=s.yaw_gain * bearing, stamp=now, source_stamp=p.stamp

@@ -28,8 +28,8 @@ from statemachine.angles import ahead_columns
 from statemachine.mixer import navigability_ahead
 
 
-def from_config(config: RoverConfig) -> tuple[ScanViewer, float, float]:
-    """The supervisor's scan reader and forward band, and the camera's field of view (rad)."""
+def from_config(config: RoverConfig) -> tuple[ScanViewer, float]:
+    """The supervisor's scan reader and forward band."""
     viewer = ScanViewer(
         DeviceHealth(),
         mount_yaw_rad=float(np.deg2rad(config.lidar.mount_yaw_deg)),
@@ -38,7 +38,7 @@ def from_config(config: RoverConfig) -> tuple[ScanViewer, float, float]:
         min_valid_fraction=config.supervisor.lidar_min_valid_fraction,
     )
     band = config.geometry.robot_radius_m + config.supervisor.corridor_margin_m
-    return viewer, band, float(np.deg2rad(config.geometry.camera_hfov_deg))
+    return viewer, band
 
 
 def main() -> None:
@@ -51,19 +51,19 @@ def main() -> None:
     frames = 0
     counts = {"near tile plain, far not": [0, 0], "every tile plain": [0, 0]}
     for path in args.recordings:
-        viewer, band, hfov = from_config(RoverConfig())
+        viewer, band = from_config(RoverConfig())
         scan: LaserScan | None = None
         for record in read_recording(path, strict=False):
             if isinstance(record, RunMetadata) and "config" in record.values:
-                viewer, band, hfov = from_config(
+                viewer, band = from_config(
                     RoverConfig.model_validate(json.loads(record.values["config"]))
                 )
             elif isinstance(record, LaserScan):
                 scan = record
             elif isinstance(record, Perception) and scan is not None:
                 frames += 1
-                plain = record.std[:, ahead_columns(record.cols, hfov)] < args.plain
-                if navigability_ahead(record, hfov) <= args.navigable or not plain[0].all():
+                plain = record.std[:, ahead_columns(record.cols)] < args.plain
+                if navigability_ahead(record) <= args.navigable or not plain[0].all():
                     continue
                 key = "every tile plain" if plain.all() else "near tile plain, far not"
                 ahead = viewer.view(scan).range_ahead(band)

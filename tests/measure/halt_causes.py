@@ -24,8 +24,6 @@ from rover_fw.runtime.report import PROXIMITY_CHECK
 from rover_fw.runtime.trips import EventKind, SupervisorEvent
 from statemachine.mixer import navigability_ahead
 
-AHEAD_FOV = 1.0  # rad; which columns are straight ahead depends on their count alone
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -60,7 +58,7 @@ def main() -> None:
                     blank += 1
                 if abs(float(record.details.get("vy", 0.0))) > args.sideways:
                     sideways += 1
-                if navigability_ahead(last, AHEAD_FOV) <= args.blocked:
+                if navigability_ahead(last) <= args.blocked:
                     seen_ahead[state] += 1
     by_state = ", ".join(f"{n} in {s}" for s, n in seen_ahead.most_common()) or "none"
     print(

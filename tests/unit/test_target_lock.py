@@ -9,6 +9,7 @@ import pytest
 from support import perception
 
 from hal.perception import Perception
+from statemachine.angles import ahead_columns
 from statemachine.settings import TargetLock
 from statemachine.target_lock import TargetLockBehaviour, TargetSighting, target_bearing
 
@@ -143,10 +144,9 @@ def test_a_target_beside_what_stands_ahead_is_not_a_success() -> None:
 
 
 def test_with_an_even_column_count_both_middle_columns_are_ahead() -> None:
-    lock = behaviour()
-    assert lock.ahead(2).tolist() == [True, True]
-    assert lock.ahead(4).tolist() == [False, True, True, False]
-    assert lock.ahead(3).tolist() == [False, True, False]
+    assert ahead_columns(2).tolist() == [True, True]
+    assert ahead_columns(4).tolist() == [False, True, True, False]
+    assert ahead_columns(3).tolist() == [False, True, False]
 
 
 def test_lost_after_the_timeout_searching_toward_the_last_bearing() -> None:
