@@ -53,8 +53,16 @@ class ObjWriter:
         )
 
 
-def add_box(obj: ObjWriter, box: Box, tile_m: float, *, bottom: bool = False) -> None:
-    """The four sides and the top of an axis-aligned box (the bottom only when asked)."""
+def add_box(
+    obj: ObjWriter,
+    box: Box,
+    tile_m: float,
+    *,
+    bottom: bool = False,
+    sides: tuple[bool, bool, bool, bool] = (True, True, True, True),
+) -> None:
+    """The sides (-y, +x, +y, -x; those ``sides`` keeps) and the top of an axis-aligned
+    box (the bottom only when asked)."""
     x0, y0, z0, x1, y1, z1 = box
     if x1 <= x0 or y1 <= y0 or z1 <= z0:
         raise ValueError(f"degenerate box {box}")
@@ -68,7 +76,9 @@ def add_box(obj: ObjWriter, box: Box, tile_m: float, *, bottom: bool = False) ->
         ([(x0, y1, z0), (x0, y0, z0), (x0, y0, z1), (x0, y1, z1)], -u0y - ly, ly, (-1.0, 0.0, 0.0)),
     ]
     v0 = z0 / tile_m
-    for corners, u, length, normal in side:
+    for (corners, u, length, normal), keep in zip(side, sides, strict=True):
+        if not keep:
+            continue
         uv = [(u, v0), (u + length, v0), (u + length, v0 + h), (u, v0 + h)]
         obj.quad(corners, uv, normal)
     top = [(x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1)]
@@ -80,11 +90,19 @@ def add_box(obj: ObjWriter, box: Box, tile_m: float, *, bottom: bool = False) ->
         )
 
 
-def boxes_obj(boxes: Iterable[Box], tile_m: float) -> str:
-    """One OBJ holding every box."""
+def boxes_obj(
+    boxes: Iterable[Box],
+    tile_m: float,
+    sides: Iterable[tuple[bool, bool, bool, bool]] | None = None,
+) -> str:
+    """One OBJ holding every box, each with the sides ``sides`` keeps (all by default)."""
     obj = ObjWriter()
-    for box in boxes:
-        add_box(obj, box, tile_m)
+    boxes = list(boxes)
+    kept = [(True, True, True, True)] * len(boxes) if sides is None else list(sides)
+    if len(kept) != len(boxes):
+        raise ValueError(f"{len(kept)} side masks for {len(boxes)} boxes")
+    for box, keep in zip(boxes, kept, strict=True):
+        add_box(obj, box, tile_m, sides=keep)
     if obj.quads == 0:
         raise ValueError("no boxes to mesh")
     return obj.text()

@@ -56,6 +56,33 @@ def merge_rectangles(mask: np.ndarray) -> list[Rect]:
     return done
 
 
+#: A rectangle's sides in the order :func:`sim_hal.world.meshes.add_box` builds them.
+SIDES = ("-y", "+x", "+y", "-x")
+
+
+def open_sides(rect: Rect, mask: np.ndarray) -> tuple[bool, bool, bool, bool]:
+    """Which sides of ``rect`` (``SIDES`` order) face at least one cell that is not in ``mask``.
+
+    A side whose every neighbouring cell is masked too lies inside the union of the
+    rectangles (or on the grid's edge, facing out of the map): no view from a free
+    cell can see it, so a renderer may leave it out.
+    """
+    h, w = mask.shape
+
+    def faces_free(iy0: int, iy1: int, ix0: int, ix1: int) -> bool:
+        if iy0 < 0 or ix0 < 0 or iy1 > h or ix1 > w:
+            return False
+        return not bool(mask[iy0:iy1, ix0:ix1].all())
+
+    r = rect
+    return (
+        faces_free(r.iy0 - 1, r.iy0, r.ix0, r.ix1),
+        faces_free(r.iy0, r.iy1, r.ix1, r.ix1 + 1),
+        faces_free(r.iy1, r.iy1 + 1, r.ix0, r.ix1),
+        faces_free(r.iy0, r.iy1, r.ix0 - 1, r.ix0),
+    )
+
+
 def rasterize(rects: list[Rect], shape: tuple[int, int]) -> np.ndarray:
     """The boolean grid covered by ``rects`` (used to check a cover)."""
     out = np.zeros(shape, dtype=bool)

@@ -18,7 +18,7 @@ from sim_hal.world import assets
 from sim_hal.world.engine import Engine
 from sim_hal.world.meshes import Box, boxes_obj, floor_obj
 from sim_hal.world.occupancy import OccupancyMap
-from sim_hal.world.rectangles import Rect, merge_rectangles
+from sim_hal.world.rectangles import Rect, merge_rectangles, open_sides
 
 KINDS = ("floor", "wall", "box", "shelf", "target")
 
@@ -54,6 +54,7 @@ class Scene:
         self._tmp = tempfile.TemporaryDirectory(prefix="rover-fw-world-")
         self._textures: dict[Path, int] = {}
         self._meshes = 0
+        self._lut: np.ndarray | None = None  # segment id + 1 -> kind index (kind_index)
 
     @property
     def cid(self) -> int:
@@ -68,6 +69,21 @@ class Scene:
 
     def ids(self, *kinds: str) -> list[int]:
         return [b.id for b in self.bodies.values() if b.kind in kinds]
+
+    def kind_index(self, seg: np.ndarray) -> np.ndarray:
+        """Index into ``KINDS`` of the body behind each segment id (-1: none, or unknown).
+
+        One table lookup per pixel: the oracle reads every frame's segmentation as
+        classes, and a membership test per kind cost five passes over the image.
+        """
+        if self._lut is None:
+            top = max(self.bodies, default=-1)
+            self._lut = np.full(top + 2, -1, dtype=np.int8)  # [0] is id -1 (nothing)
+            for body in self.bodies.values():
+                self._lut[body.id + 1] = KINDS.index(body.kind)
+        seg = np.asarray(seg)
+        known = (seg >= -1) & (seg < len(self._lut) - 1)
+        return np.where(known, self._lut[np.where(known, seg + 1, 0)], -1)
 
     def obstacles(self) -> list[int]:
         """Bodies the robot collides with (everything but the floor)."""
@@ -119,6 +135,7 @@ class Scene:
 
     def _register(self, body: Body) -> Body:
         self.bodies[body.id] = body
+        self._lut = None
         return body
 
     # -- the map ----------------------------------------------------------------
@@ -138,10 +155,14 @@ class Scene:
             (r.ix0 * res, r.iy0 * res, 0.0, r.ix1 * res, r.iy1 * res, wall_height) for r in rects
         ]
         if boxes:
-            vis, path = self._visual_mesh(boxes_obj(boxes, assets.WALL_TILE_M))
+            # The renderer gets only the sides a free cell can see (a sixth fewer quads
+            # on the paper's scene, the same pixels); collisions and ray casts keep
+            # every box whole, so contacts and the LiDAR stay as they were.
+            seen = [open_sides(r, blocked) for r in rects]
+            vis, _ = self._visual_mesh(boxes_obj(boxes, assets.WALL_TILE_M, seen))
             col = self.p.createCollisionShape(
                 self.p.GEOM_MESH,
-                fileName=path,
+                fileName=self._write(boxes_obj(boxes, assets.WALL_TILE_M)),
                 flags=self.p.GEOM_FORCE_CONCAVE_TRIMESH,
                 physicsClientId=self.cid,
             )
@@ -229,6 +250,7 @@ class Scene:
         if body_id in self.bodies:
             self.p.removeBody(body_id, physicsClientId=self.cid)
             del self.bodies[body_id]
+            self._lut = None
 
 
 def _shelf_parts(lx: float, ly: float, lz: float) -> list[Box]:

@@ -27,7 +27,7 @@ from sim_hal.world.engine import Backend, CameraImage, Engine
 from sim_hal.world.occupancy import OccupancyMap, downsample_factor, load_map
 from sim_hal.world.places import COMPUTED, FreeSpace, Place, load_places, with_default_places
 from sim_hal.world.robot import RAY_MASK, Contact, Motion, RobotBody
-from sim_hal.world.scene import PROP_SIZES, Body, Scene
+from sim_hal.world.scene import KINDS, PROP_SIZES, Body, Scene
 
 GRAVITY = 9.80665
 MAX_RAYS_PER_BATCH = 16384  # PyBullet's limit for rayTestBatch
@@ -450,13 +450,14 @@ class World:
 
     def kind_image(self, seg: np.ndarray) -> dict[str, np.ndarray]:
         """Boolean mask per body kind (floor, wall, box, shelf, target) of a segmentation."""
-        return {k: self.kind_mask(seg, k) for k in ("floor", "wall", "box", "shelf", "target")}
+        with self._lock:
+            index = self.scene.kind_index(seg)
+        return {kind: index == i for i, kind in enumerate(KINDS)}
 
     def kind_mask(self, seg: np.ndarray, kind: str) -> np.ndarray:
         """Where segment ids ``seg`` (any shape) are bodies of ``kind``."""
         with self._lock:
-            ids = self.scene.ids(kind)
-        return np.isin(seg, ids) if ids else np.zeros(seg.shape, dtype=bool)
+            return self.scene.kind_index(seg) == KINDS.index(kind)
 
     def target_range(self) -> float | None:
         """Distance from the robot centre to the target centre, or None without a target."""

@@ -22,7 +22,7 @@ from sim_hal.world.occupancy import (
     load_map,
 )
 from sim_hal.world.places import load_places
-from sim_hal.world.rectangles import merge_rectangles, rasterize, row_runs
+from sim_hal.world.rectangles import SIDES, Rect, merge_rectangles, open_sides, rasterize, row_runs
 
 BUNDLED = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 
@@ -218,6 +218,33 @@ def test_rectangles_cover_exactly_the_wall_cells(h: int, w: int, seed: int, dens
     rects = merge_rectangles(mask)
     assert np.array_equal(rasterize(rects, mask.shape), mask)
     assert sum(r.cells for r in rects) == int(mask.sum())  # disjoint
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 16), st.integers(1, 16), st.integers(0, 2**32 - 1), st.floats(0.05, 0.9))
+def test_a_side_is_open_exactly_when_a_free_cell_lies_beside_it(
+    h: int, w: int, seed: int, density: float
+) -> None:
+    mask = np.random.default_rng(seed).uniform(size=(h, w)) < density
+    free = np.pad(~mask, 1, constant_values=False)  # outside the grid counts as closed
+    for r in merge_rectangles(mask):
+        y0, y1, x0, x1 = r.iy0 + 1, r.iy1 + 1, r.ix0 + 1, r.ix1 + 1  # in the padded grid
+        beside = {
+            "-y": free[y0 - 1, x0:x1],
+            "+x": free[y0:y1, x1],
+            "+y": free[y1, x0:x1],
+            "-x": free[y0:y1, x0 - 1],
+        }
+        assert open_sides(r, mask) == tuple(bool(beside[side].any()) for side in SIDES)
+
+
+def test_only_the_sides_facing_free_cells_are_open() -> None:
+    mask = np.zeros((5, 6), bool)
+    mask[1:4, 1:3] = True  # a block, free all round
+    mask[1:4, 3] = True  # and a second rectangle against its +x side
+    mask[0:5, 5] = True  # a wall along the grid's +x edge
+    assert open_sides(Rect(1, 1, 3, 4), mask) == (True, False, True, True)
+    assert open_sides(Rect(5, 0, 6, 5), mask) == (False, False, False, True)
 
 
 def test_rectangles_merge_solid_blocks_into_one() -> None:

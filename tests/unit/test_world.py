@@ -13,6 +13,7 @@ from hal.kinematics import Drive, Kinematics
 from rover_fw.config import RoverConfig, load_config_text
 from sim_hal.world import OccupancyMap, World
 from sim_hal.world.occupancy import OCCUPIED
+from tests.measure.wall_sides import every_side, random_views, render_all
 
 BUNDLED = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 RADIUS = RoverConfig().geometry.robot_radius_m
@@ -266,6 +267,33 @@ def test_axis_aligned_views_of_grid_walls_render() -> None:
         for yaw in (math.pi / 2, -math.pi / 2, 0.0, math.pi):
             world.set_robot_pose(start.x, start.y, yaw)
             assert world.render(32, 24).rgb.shape == (24, 32, 3)
+
+
+def test_wall_sides_no_free_cell_can_see_are_left_out_of_the_render() -> None:
+    """The same views with every side of every wall box drawn: the same pixels."""
+    with World.from_map(BUNDLED, backend="tiny") as world:
+        poses = random_views(world, 8, seed=3)
+        culled = render_all(world, poses, (96, 72))
+    with every_side(), World.from_map(BUNDLED, backend="tiny") as world:
+        whole = render_all(world, poses, (96, 72))
+    for a, b in zip(culled, whole, strict=True):
+        assert np.array_equal(a.seg, b.seg)
+        assert np.allclose(a.depth, b.depth, rtol=0, atol=1e-3)  # no wall face missing
+        assert np.abs(a.rgb.astype(int) - b.rgb.astype(int)).mean() < 0.5
+
+
+def test_kind_index_reads_segment_ids_as_kinds_and_follows_new_bodies() -> None:
+    with World(room(), backend="tiny") as world:
+        world.set_robot_pose(-1.0, 0.0, 0.0)
+        ids = {kind: world.scene.ids(kind) for kind in ("floor", "wall", "box")}
+        seg = np.array([[-1, ids["floor"][0], ids["wall"][0], 999, -7]])
+        assert world.kind_mask(seg, "floor").tolist() == [[False, True, False, False, False]]
+        assert world.kind_mask(seg, "wall").tolist() == [[False, False, True, False, False]]
+        assert not ids["box"] and not world.kind_mask(seg, "box").any()
+        box = world.add_prop("box", 1.0, 0.0)
+        seg = np.array([box.id, ids["wall"][0]])
+        assert world.kind_mask(seg, "box").tolist() == [True, False]
+        assert world.kind_image(seg)["wall"].tolist() == [False, True]
 
 
 THREADS = """

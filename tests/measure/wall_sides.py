@@ -1,0 +1,95 @@
+"""Render time with the wall sides no free cell can see left out, against every side drawn.
+
+``python -m tests.measure.wall_sides [--map MAP] [--views N] [--rounds R] [--size WxH]``
+builds the same world twice, once as the simulator does (the renderer's wall mesh
+without the sides ``rectangles.open_sides`` finds closed) and once with every side of
+every box (as before), renders the same ``N`` seeded views from reachable free cells in
+each, the two worlds alternated round by round, and prints the best mean time per
+render of each, their ratio, and how many pixels differ between the two (none
+expected: the sides left out are inside the walls or face out of the map).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from unittest import mock
+
+import numpy as np
+
+from sim_hal.world.engine import CameraImage
+from sim_hal.world.world import World
+
+BUNDLED = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
+
+
+@contextlib.contextmanager
+def every_side() -> Iterator[None]:
+    """Worlds built inside draw every side of every wall box (the mesh before culling)."""
+    with mock.patch("sim_hal.world.scene.open_sides", lambda rect, mask: (True,) * 4):
+        yield
+
+
+def random_views(world: World, count: int, seed: int) -> list[tuple[float, float, float]]:
+    """``count`` seeded poses on free cells reachable from the start, clear of walls."""
+    rng = np.random.default_rng(seed)
+    clearance = world.robot.radius + 0.1
+    x0, y0 = world.robot.x, world.robot.y
+    poses = []
+    for _ in range(count):
+        x, y = world.free_space.random(rng, x0, y0, clearance)
+        poses.append((x, y, float(rng.uniform(-math.pi, math.pi))))
+    return poses
+
+
+def render_all(
+    world: World, poses: list[tuple[float, float, float]], size: tuple[int, int]
+) -> list[CameraImage]:
+    out = []
+    for x, y, yaw in poses:
+        world.set_robot_pose(x, y, yaw)
+        out.append(world.render(*size))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--map", default=str(BUNDLED))
+    parser.add_argument("--views", type=int, default=40)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--size", default="160x120")
+    args = parser.parse_args()
+    width, height = (int(v) for v in args.size.split("x"))
+    with (
+        World.from_map(args.map, backend="tiny") as culled,
+        every_side(),
+        World.from_map(args.map, backend="tiny") as whole,
+    ):
+        poses = random_views(culled, args.views, seed=0)
+        best = {"culled": math.inf, "every side": math.inf}
+        images: dict[str, list[CameraImage]] = {}
+        for k in range(args.rounds):
+            order = [("culled", culled), ("every side", whole)]
+            for name, world in order if k % 2 == 0 else order[::-1]:
+                began = time.perf_counter()
+                images[name] = render_all(world, poses, (width, height))
+                best[name] = min(best[name], (time.perf_counter() - began) / len(poses))
+    a, b = images["culled"], images["every side"]
+    differ = {
+        "rgb": sum(int((x.rgb != y.rgb).sum()) for x, y in zip(a, b, strict=True)),
+        "depth": sum(int((x.depth != y.depth).sum()) for x, y in zip(a, b, strict=True)),
+        "segmentation": sum(int((x.seg != y.seg).sum()) for x, y in zip(a, b, strict=True)),
+    }
+    print(f"{args.map}: {culled.wall_boxes} wall boxes, {len(poses)} views at {args.size}")
+    for name, seconds in best.items():
+        print(f"  {name}: {seconds * 1e3:.2f} ms a render (best of {args.rounds} rounds)")
+    print(f"  every side / culled: {best['every side'] / best['culled']:.2f}x")
+    print("  values that differ: " + ", ".join(f"{k} {v}" for k, v in differ.items()))
+
+
+if __name__ == "__main__":
+    main()
