@@ -37,14 +37,16 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _start(text: str) -> tuple[float, ...] | str:
+def parse_start(text: str) -> tuple[float, ...] | str:
+    """``--start``: ``X,Y[,YAW_DEG]`` (the yaw returned in radians) or a place name."""
     value = _floats(text, (2, 3), "--start")
     if isinstance(value, tuple) and len(value) == 3:
         return (value[0], value[1], math.radians(value[2]))
     return value
 
 
-def _target_at(text: str) -> tuple[float, ...] | str:
+def parse_target_at(text: str) -> tuple[float, ...] | str:
+    """``--target-at``: ``X,Y`` or a place name."""
     return _floats(text, (2,), "--target-at")
 
 
@@ -54,13 +56,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_mission_arguments(parser, config_required=False)
     parser.add_argument(
         "--start",
-        type=_start,
+        type=parse_start,
         default=None,
         help="X,Y[,YAW_DEG] in map metres, or a place name (default: the map's start)",
     )
     parser.add_argument(
         "--target-at",
-        type=_target_at,
+        type=parse_target_at,
         default="target",
         help="X,Y or a place name for the teddy bear (default: place 'target')",
     )

@@ -1,10 +1,11 @@
 """Where the wall time of a lockstep oracle mission goes, component by component.
 
-``python -m tests.measure.time_shares [--map MAP] [--target-at PLACE|X,Y] [--start X,Y]
-[--sim-s S]`` runs one lockstep mission (oracle perception, the default config) with a
-timer around each of a few components and prints each one's wall seconds and share of
-the whole run (the world's start-up and the report included). The components nest: the
-world loop's step holds the physics, the simulated sensors and the camera's render.
+``python -m tests.measure.time_shares [--map MAP] [--target-at PLACE|X,Y]
+[--start PLACE|X,Y[,YAW_DEG]] [--sim-s S]`` (places as ``rover-fw sim`` takes them) runs
+one lockstep mission (oracle perception, the default config) with a timer around each
+of a few components and prints each one's wall seconds and share of the whole run (the
+world's start-up and the report included). The components nest: the world loop's step
+holds the physics, the simulated sensors and the camera's render.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any
 from unittest import mock
 
+from rover_fw.cli.sim_cmd import parse_start, parse_target_at
 from rover_fw.config.schema import RoverConfig
 from rover_fw.eval.firmware_trial import DEFAULT_TARGET
 from rover_fw.eval.sim_mission import run_sim_mission
@@ -74,18 +76,11 @@ def timers(spent: Counter[str]) -> Iterator[None]:
         yield
 
 
-def place(text: str | None) -> str | list[float] | None:
-    """A place name, or ``X,Y`` as coordinates."""
-    if text is None or "," not in text:
-        return text
-    return [float(v) for v in text.split(",")]
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default=str(BUNDLED))
-    parser.add_argument("--target-at", default="north_bay")
-    parser.add_argument("--start", default=None)
+    parser.add_argument("--target-at", type=parse_target_at, default="north_bay")
+    parser.add_argument("--start", type=parse_start, default=None)
     parser.add_argument("--sim-s", type=float, default=60.0)
     args = parser.parse_args()
     config = RoverConfig.model_validate(
@@ -105,8 +100,8 @@ def main() -> None:
             target=DEFAULT_TARGET,
             out_dir=Path(out),
             timeout_s=1e9,
-            start=place(args.start),
-            target_at=place(args.target_at),
+            start=args.start,
+            target_at=args.target_at,
         ).summary
         wall = time.perf_counter() - began
     sim_s = summary.duration_s
