@@ -97,11 +97,9 @@ def boxes_obj(
 ) -> str:
     """One OBJ holding every box, each with the sides ``sides`` keeps (all by default)."""
     obj = ObjWriter()
-    boxes = list(boxes)
-    kept = [(True, True, True, True)] * len(boxes) if sides is None else list(sides)
-    if len(kept) != len(boxes):
-        raise ValueError(f"{len(kept)} side masks for {len(boxes)} boxes")
-    for box, keep in zip(boxes, kept, strict=True):
+    every = (True, True, True, True)
+    kept = ((box, every) for box in boxes) if sides is None else zip(boxes, sides, strict=True)
+    for box, keep in kept:
         add_box(obj, box, tile_m, sides=keep)
     if obj.quads == 0:
         raise ValueError("no boxes to mesh")
