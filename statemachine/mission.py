@@ -51,7 +51,6 @@ from statemachine.modes import (
     Tick,
     TrappedMode,
 )
-from statemachine.retreat import Retreat
 from statemachine.settings import MissionConfig
 from statemachine.table import (
     DONE,
@@ -110,8 +109,7 @@ class Mission:
         fire = self._machine.fire
         omni = config.geometry.drive == "omni_x"
         self._halted = HaltedMode(self.trap, fire)
-        retreat = Retreat(config.trap, self.trail, omni)
-        self._trapped = TrappedMode(config.trap, self.backup, retreat, omni, fire)
+        self._trapped = TrappedMode(config.trap, self.backup, omni, fire)
         self._navigate = NavigateMode(
             self.mixer,
             self.heading_hold,
@@ -306,8 +304,8 @@ class Mission:
                     self._trapped.note_blocked(tick.now, self.last_command)
                     if tick.proximity and tick.heading is not None:
                         self.trail.block(tick.heading, self.last_command.vx, self.last_command.vy)
-                elif state == TRAPPED and tick.proximity:  # the recovery ran into something
-                    self._trapped.block()
+                elif state == TRAPPED and tick.proximity:  # the back-up ran into something
+                    self.backup.block()
                 self._machine.fire("halt", tick.now, "supervisor halt asserted", by=SUPERVISOR)
                 return MotionCommand()
         return self._modes[state].step(tick)

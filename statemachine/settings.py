@@ -47,11 +47,6 @@ class Trap(Section):
     backup_distance_m: Annotated[float, Field(ge=0, le=5)] = 0.3
     backup_speed_m_s: Annotated[float, Field(gt=0, le=2)] = 0.25
     backup_timeout_s: Positive = 4.0
-    retreat_after_traps: Annotated[int, Field(ge=0, le=100)] = 0
-    retreat_radius_m: Positive = 1.0
-    retreat_distance_m: Positive = 3.0
-    retreat_speed_m_s: Annotated[float, Field(gt=0, le=2)] = 0.3
-    retreat_timeout_s: Positive = 20.0
 
 
 class LookAround(Section):

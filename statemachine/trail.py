@@ -64,40 +64,18 @@ class Trail:
             del self._points[0]
         self._trees.pop("points", None)
 
-    def way_back(self, distance: float, near: float) -> list[tuple[float, float]]:
-        """The way the rover came in, newest first: from the first trail point within
-        ``near`` of here since it was last ``distance`` away, back to that farther point.
-
-        Empty while no trail point lies ``distance`` from here. What it drove inside
-        ``near`` (turning, creeping, backing up in a pocket) is left out.
-        """
-        if self.position is None:
-            return []
-        far = [math.dist(self.position, p) >= distance for p in self._points]
-        if not any(far):
-            return []
-        start = len(far) - 1 - far[::-1].index(True)  # the last point that far away
-        way = self._points[start:]
-        entry = next(
-            (k for k, p in enumerate(way) if math.dist(self.position, p) <= near), len(way) - 1
-        )
-        return way[entry::-1]
-
     def block(self, yaw: float, vx: float, vy: float) -> None:
         """The kill-switch stopped a drive along body (vx, vy) here: mark the spot ahead."""
         if math.hypot(vx, vy) > 0:
             self.mark(yaw + math.atan2(vy, vx))
 
-    def mark(self, way: float | None = None) -> None:
-        """The way ``way`` (odometry heading) from here led nowhere: mark the spot ahead
-        (``None``: here itself, a pocket the rover is leaving)."""
+    def mark(self, way: float) -> None:
+        """The way ``way`` (odometry heading) from here led nowhere: mark the spot ahead."""
         if self.position is None:
             return
+        ahead = self.settings.block_ahead_m
         x, y = self.position
-        if way is not None:
-            ahead = self.settings.block_ahead_m
-            x, y = x + ahead * math.cos(way), y + ahead * math.sin(way)
-        self._marks.append((x, y))
+        self._marks.append((x + ahead * math.cos(way), y + ahead * math.sin(way)))
         if len(self._marks) > MAX_POINTS:
             del self._marks[0]
         self._trees.pop("marks", None)

@@ -168,11 +168,6 @@ trap:
   backup_distance_m: 0.3                # after a trap with supervisor halts, back away this far first (0 = off)
   backup_speed_m_s: 0.25                # speed of that back-up, opposite the last blocked translation
   backup_timeout_s: 4.0                 # the back-up ends after this long even if short of its distance
-  retreat_after_traps: 0                # after this many traps within retreat_radius_m of each other, drive back along the trail instead of the back-up (0 = off)
-  retreat_radius_m: 1.0
-  retreat_distance_m: 3.0               # the retreat ends this far (straight line) from where the rover was trapped
-  retreat_speed_m_s: 0.3
-  retreat_timeout_s: 20.0               # the retreat ends after this long even if short of its distance
 
 look_around:
   yaw_rate_rad_s: 0.8                   # turn rate of the 360 deg scan (CCW)

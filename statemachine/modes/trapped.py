@@ -1,10 +1,9 @@
 """Trapped: settle, back away from what halted the rover, then the recovery look-around.
 
-Stands still for ``trap.settle_s``. When traps keep catching the rover in one spot it
-then drives back out along its trail (:mod:`statemachine.retreat`); otherwise, when the
-supervisor halted a drive within the last ``trap.window_s``, it backs up against the
-blocked translation (:mod:`statemachine.backup`). Then it fires ``recover`` with the
-trap heading, which the look-around steers away from.
+Stands still for ``trap.settle_s``. When the supervisor halted a drive within the last
+``trap.window_s``, it then backs up against the blocked translation
+(:mod:`statemachine.backup`) before it fires ``recover`` with the trap heading, which
+the look-around steers away from.
 """
 
 from __future__ import annotations
@@ -14,26 +13,21 @@ import math
 from hal.types import MotionCommand
 from statemachine.backup import BackUp, away_from
 from statemachine.modes.base import Change, Fire, Mode, Tick
-from statemachine.retreat import Retreat
 from statemachine.settings import Trap
 
 
 class TrappedMode(Mode):
-    """Settle, the planned retreat or back-up if any, then ``recover``."""
+    """Settle, the planned back-up if any, then ``recover``."""
 
-    def __init__(
-        self, settings: Trap, backup: BackUp, retreat: Retreat, omni: bool, fire: Fire
-    ) -> None:
+    def __init__(self, settings: Trap, backup: BackUp, omni: bool, fire: Fire) -> None:
         self.settings = settings
         self.backup = backup
-        self.retreat = retreat
         self.omni = omni
         self.fire = fire
         self.trap_heading: float | None = None
         self._trapped_at = 0.0
         self._blocked: tuple[float, tuple[float, float]] | None = None  # (when, way out)
         self._backup_way: tuple[float, float] | None = None  # planned for this trap
-        self._retreat = False  # planned for this trap
 
     def note_blocked(self, now: float, command: MotionCommand) -> None:
         """Remember which way leads back out when the supervisor halts ``command``'s drive."""
@@ -45,24 +39,15 @@ class TrappedMode(Mode):
         """A new mission backs away from nothing the last one ran into."""
         self.trap_heading = None
         self._blocked = self._backup_way = None
-        self._retreat = False
         self.backup.cancel()
-        self.retreat.forget()
-
-    def block(self) -> None:
-        """The kill-switch halted the recovery drive (back-up or retreat): it ends there."""
-        self.backup.block()
-        self.retreat.block()
 
     def enter(self, tick: Tick, change: Change) -> None:
         self._trapped_at = tick.now
         self.trap_heading = tick.heading
         self.backup.cancel()
-        self.retreat.cancel()
         blocked, self._blocked = self._blocked, None
         self._backup_way = None
-        self._retreat = self.retreat.trapped()
-        if blocked is not None and self.backup.enabled and not self._retreat:
+        if blocked is not None and self.backup.enabled:
             when, way = blocked
             if tick.now - when <= self.settings.window_s:
                 self._backup_way = way
@@ -71,18 +56,10 @@ class TrappedMode(Mode):
         now = tick.now
         if now - self._trapped_at < self.settings.settle_s:
             return MotionCommand()
-        if self._retreat:  # settled: start the planned retreat or back-up
-            self.retreat.begin(now)
-            self._retreat = False
-        if self._backup_way is not None:
+        if self._backup_way is not None:  # settled: start the planned back-up
             self.backup.begin(now, tick.distance, self._backup_way)
             self._backup_way = None
         note = ""
-        if self.retreat.active:
-            step = self.retreat.update(now, tick.heading)
-            if not step.done:
-                return step.command
-            note = f"; {step.reason}"
         if self.backup.active:
             step = self.backup.update(now, tick.distance)
             if not step.done:

@@ -33,7 +33,6 @@ from statemachine.modes import (
     Tick,
     TrappedMode,
 )
-from statemachine.retreat import Retreat
 from statemachine.settings import LookAround, Mixer, TargetLock, Trap
 from statemachine.settings import Trail as TrailSettings
 from statemachine.table import (
@@ -116,9 +115,7 @@ def target_lock_mode(fire: Fired) -> TargetLockMode:
 
 def trapped_mode(fire: Fired, settings: Trap | None = None) -> TrappedMode:
     s = settings or Trap()
-    return TrappedMode(
-        s, BackUp(s), Retreat(s, Trail(TrailSettings()), omni=True), omni=True, fire=fire
-    )
+    return TrappedMode(s, BackUp(s), omni=True, fire=fire)
 
 
 MODES: dict[str, Callable[[Fired], Mode]] = {
