@@ -29,6 +29,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "of the map's places file",
     )
     parser.add_argument(
+        "--only",
+        nargs="+",
+        default=None,
+        metavar="SRC:DST",
+        help="only these pairs of the manifest (e.g. C:SW SW:C); the tables cover them alone",
+    )
+    parser.add_argument(
         "--methods", nargs="+", default=None, metavar="METHOD", help="default: all of them"
     )
     parser.add_argument(
@@ -140,7 +147,10 @@ def _eval(args: argparse.Namespace) -> int:
             grid.require_free(name, xy)
     except (MapError, PointError, OSError) as exc:
         return _fail(str(exc))
-    pairs = manifest.pairs()
+    try:
+        pairs = manifest.pairs() if args.only is None else manifest.select(args.only)
+    except ValueError as exc:
+        return _fail(f"--only: {exc}")
     if not pairs:
         return _fail(f"{args.pairs}: no source/target pair with different names")
 

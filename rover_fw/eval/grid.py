@@ -350,6 +350,19 @@ class Manifest:
             if a != b
         ]
 
+    def select(self, names: list[str]) -> list[Pair]:
+        """The pairs named ``SRC:DST``, in file order; ValueError naming any the manifest
+        does not pair (rerun a few missions of a sweep without a manifest of their own)."""
+        pairs = self.pairs()
+        known = {f"{p.source}:{p.target}": p for p in pairs}
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise ValueError(
+                f"no pair {', '.join(map(repr, unknown))} in the manifest; its pairs are "
+                + ", ".join(known)
+            )
+        return [p for key, p in known.items() if key in names]
+
     def points(self) -> Iterator[tuple[str, Point]]:
         for kind, table in (("SRC", self.sources), ("DST", self.targets)):
             for name, xy in table.items():

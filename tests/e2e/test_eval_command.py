@@ -82,6 +82,7 @@ def test_the_same_command_again_resumes_and_runs_nothing(
         ("--pairs", "no_src", "expected a SRC: mapping"),
         ("--methods", "teleport", "unknown method 'teleport'"),
         ("--pairs", "in_wall", "is not free for a robot"),
+        ("--only", "start:nowhere", "--only: no pair 'start:nowhere' in the manifest"),
     ],
 )
 def test_bad_input_names_what_is_wrong_and_exits_2(
@@ -97,3 +98,16 @@ def test_bad_input_names_what_is_wrong_and_exits_2(
     err = capsys.readouterr().err
     assert err.startswith("error: ") and says in err, err
     assert not (tmp_path / "out" / "results.jsonl").exists()
+
+
+def test_only_runs_the_pairs_named(bundled_map: Path, tmp_path: Path) -> None:
+    pairs = tmp_path / "pairs.yaml"
+    both = "  start: [0.0, -1.0]\n  target: [-5.8, 1.0]\n"
+    pairs.write_text(f"SRC:\n{both}DST:\n{both}")  # start -> target and target -> start
+    out = tmp_path / "out"
+    argv = ["eval", "--map", str(bundled_map), "--pairs", str(pairs), "--out", str(out)]
+    assert main([*argv, "--methods", "bug2_left", "--workers", "1", "--only", "start:target"]) == 0
+    lines = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    assert [(x["spec"]["source"], x["spec"]["target"]) for x in lines] == [("start", "target")]
+    table = (out / "per_pair.md").read_text()
+    assert "| start -> target |" in table and "target -> start" not in table

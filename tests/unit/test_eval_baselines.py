@@ -125,6 +125,22 @@ def test_manifest_gives_every_ordered_pair_of_different_names(tmp_path: Path) ->
     assert spec.options == (("heading_deg", 90),) and spec.seed == 3
 
 
+def test_a_manifest_selects_the_pairs_named_and_names_any_it_does_not_pair(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "manifest.yaml"
+    path.write_text("SRC:\n  A: [0, 0]\n  B: [1, 0]\nDST:\n  A: [0, 1]\n  B: [1, 1]\n")
+    manifest = load_manifest(path)
+    assert [(p.source, p.target) for p in manifest.select(["B:A", "A:B"])] == [
+        ("A", "B"),
+        ("B", "A"),
+    ]  # file order, whatever the order asked
+    with pytest.raises(
+        ValueError, match=r"no pair 'A:A', 'A-B' in the manifest; its pairs are A:B, B:A"
+    ):
+        manifest.select(["A:A", "A-B", "B:A"])
+
+
 # --- trajectory baselines ---------------------------------------------------------------
 
 
