@@ -16,14 +16,15 @@ import argparse
 import statistics
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
+from rover_fw.cli.bench_table import BUNDLED_MAP
 from rover_fw.config.schema import RoverConfig
 from rover_fw.eval.firmware_trial import DEFAULT_TARGET
 from rover_fw.eval.sim_mission import run_sim_mission
 from sim_hal.settings import OracleSettings
 
-BUNDLED = "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 ORACLE = OracleSettings()
 RENDERS = {
     f"oracle {ORACLE.render_width}x{ORACLE.render_height} {ORACLE.render_backend}": {},
@@ -31,27 +32,48 @@ RENDERS = {
 }
 
 
-def run_one(map_path: str, target_at: str, sim_s: float, render: dict, out: Path) -> float:
-    """Real-time factor of one mission of ``sim_s`` simulated seconds."""
+def lockstep_mission(
+    map_path: str | Path,
+    target_at: Sequence[float] | str,
+    sim_s: float,
+    out: Path,
+    *,
+    render: dict | None = None,
+    start: Sequence[float] | str | None = None,
+) -> tuple[float, float]:
+    """(simulated, wall) seconds of one lockstep oracle mission of at most ``sim_s``
+    simulated seconds (the default config, ``render`` over ``sim.oracle``; the world's
+    start-up and the report included in the wall time)."""
     config = RoverConfig.model_validate(
         {
-            "sim": {"mode": "lockstep", "oracle": render},
+            "sim": {"mode": "lockstep", "oracle": render or {}},
             "pipeline": {"perception": "oracle"},
             "live_view": {"enabled": False},
             "limits": {"time_limit_s": sim_s},
         }
     )
-    began = time.monotonic()
+    began = time.perf_counter()
     summary = run_sim_mission(
-        config, map_path, target=DEFAULT_TARGET, out_dir=out, timeout_s=1e9, target_at=target_at
+        config,
+        map_path,
+        target=DEFAULT_TARGET,
+        out_dir=out,
+        timeout_s=1e9,
+        start=start,
+        target_at=target_at,
     ).summary
-    wall = time.monotonic() - began
-    return summary.duration_s / wall
+    return summary.duration_s, time.perf_counter() - began
+
+
+def run_one(map_path: str, target_at: str, sim_s: float, render: dict, out: Path) -> float:
+    """Real-time factor of one mission of ``sim_s`` simulated seconds."""
+    simulated, wall = lockstep_mission(map_path, target_at, sim_s, out, render=render)
+    return simulated / wall
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--map", default=BUNDLED)
+    parser.add_argument("--map", default=str(BUNDLED_MAP))
     parser.add_argument("--target-at", default="north_bay")
     parser.add_argument("--sim-s", type=float, default=60.0)
     parser.add_argument("--repeat", type=int, default=2)

@@ -21,10 +21,8 @@ from pathlib import Path
 from typing import Any
 from unittest import mock
 
+from rover_fw.cli.bench_table import BUNDLED_MAP
 from rover_fw.cli.sim_cmd import parse_start, parse_target_at
-from rover_fw.config.schema import RoverConfig
-from rover_fw.eval.firmware_trial import DEFAULT_TARGET
-from rover_fw.eval.sim_mission import run_sim_mission
 from rover_fw.middleware.familiarity import FamiliarityMiddleware
 from rover_fw.runtime.firmware import Firmware
 from rover_fw.runtime.supervisor import Supervisor
@@ -32,8 +30,7 @@ from sim_hal.oracle import Oracle
 from sim_hal.world.loop import SimLoop
 from sim_hal.world.world import World
 from statemachine.mission import Mission
-
-BUNDLED = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
+from tests.measure.oracle_rtf import lockstep_mission
 
 #: (owner, method, label): what gets a timer.
 TIMED: list[tuple[type, str, str]] = [
@@ -78,33 +75,16 @@ def timers(spent: Counter[str]) -> Iterator[None]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--map", default=str(BUNDLED))
+    parser.add_argument("--map", default=str(BUNDLED_MAP))
     parser.add_argument("--target-at", type=parse_target_at, default="north_bay")
     parser.add_argument("--start", type=parse_start, default=None)
     parser.add_argument("--sim-s", type=float, default=60.0)
     args = parser.parse_args()
-    config = RoverConfig.model_validate(
-        {
-            "sim": {"mode": "lockstep"},
-            "pipeline": {"perception": "oracle"},
-            "live_view": {"enabled": False},
-            "limits": {"time_limit_s": args.sim_s},
-        }
-    )
     spent: Counter[str] = Counter()
     with timers(spent), tempfile.TemporaryDirectory(prefix="time-shares-") as out:
-        began = time.perf_counter()
-        summary = run_sim_mission(
-            config,
-            args.map,
-            target=DEFAULT_TARGET,
-            out_dir=Path(out),
-            timeout_s=1e9,
-            start=args.start,
-            target_at=args.target_at,
-        ).summary
-        wall = time.perf_counter() - began
-    sim_s = summary.duration_s
+        sim_s, wall = lockstep_mission(
+            args.map, args.target_at, args.sim_s, Path(out), start=args.start
+        )
     print(f"{args.map}: {sim_s:.1f} s simulated in {wall:.1f} s (RTF {sim_s / wall:.2f})")
     for _, _, label in TIMED:
         print(f"{label}: {spent[label]:.2f} s ({100 * spent[label] / wall:.0f} %)")
