@@ -8,16 +8,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from rover_fw.cli.bench_table import BUNDLED_MAP
 from sim_hal.world import RenderBackendError, World
 
 pytestmark = pytest.mark.bench
 
-BUNDLED = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 _worlds: dict[str, World] = {}
 
 
@@ -25,7 +24,7 @@ def warehouse(backend: str) -> World:
     """One bundled-warehouse world per backend, the bear 3 m ahead of the start."""
     if backend not in _worlds:
         try:
-            world = World.from_map(BUNDLED, backend=backend)  # type: ignore[arg-type]
+            world = World.from_map(BUNDLED_MAP, backend=backend)  # type: ignore[arg-type]
         except RenderBackendError as exc:
             pytest.skip(f"{backend}: {exc}")
         start = world.places["start"]
@@ -86,6 +85,6 @@ def test_raycast_360(benchmark) -> None:
 
 def test_build_bundled_world(benchmark) -> None:
     def build() -> None:
-        World.from_map(BUNDLED, backend="tiny").close()
+        World.from_map(BUNDLED_MAP, backend="tiny").close()
 
     benchmark.pedantic(build, rounds=3, iterations=1)

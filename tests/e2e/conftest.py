@@ -7,9 +7,7 @@ from pathlib import Path
 
 import pytest
 
-BUNDLED_MAP = (
-    Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
-)
+from rover_fw.cli.bench_table import BUNDLED_MAP
 
 
 @pytest.fixture(scope="session")

@@ -16,15 +16,13 @@ import contextlib
 import math
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from unittest import mock
 
 import numpy as np
 
+from rover_fw.cli.bench_table import BUNDLED_MAP
 from sim_hal.world.engine import CameraImage
 from sim_hal.world.world import World
-
-BUNDLED = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 
 
 @contextlib.contextmanager
@@ -58,7 +56,7 @@ def render_all(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--map", default=str(BUNDLED))
+    parser.add_argument("--map", default=str(BUNDLED_MAP))
     parser.add_argument("--views", type=int, default=40)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--size", default="160x120")

@@ -17,13 +17,12 @@ import numpy as np
 
 from hal.perception import Perception
 from hal.tiles import tile_boxes
+from rover_fw.cli.bench_table import BUNDLED_MAP
 from sim_hal.camera import SimCamera
 from sim_hal.clock import SimClock
 from sim_hal.oracle import Oracle
 from sim_hal.world.engine import CameraImage
 from sim_hal.world.world import World
-
-BUNDLED = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 
 #: Segmentation colours (RGB) per body kind.
 KIND_COLOURS = {
@@ -118,7 +117,7 @@ def render_views(out: Path, width: int = 320, height: int = 240) -> list[Path]:
         cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
         written.append(path)
 
-    with World.from_map(BUNDLED) as world:
+    with World.from_map(BUNDLED_MAP) as world:
         backend = world.backend
         camera = SimCamera(world, SimClock(), width=width * 2, height=height * 2)
         oracle = Oracle(camera)

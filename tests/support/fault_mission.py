@@ -37,6 +37,7 @@ from hal.interfaces import Clock, DeviceHealth
 from hal.kinematics import Drive
 from hal.perception import Perception
 from hal.types import Frame, LaserScan, MotionCommand, Pose, WheelCommand
+from rover_fw.cli.bench_table import BUNDLED_MAP
 from rover_fw.config.schema import RoverConfig
 from rover_fw.runtime.channels import LogEntry, StateTransition
 from rover_fw.runtime.devices import DeviceSet
@@ -52,7 +53,6 @@ from statemachine.machine import TransitionRecord
 
 from .polling import wait_until
 
-MAP = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 TARGET = "a brown teddy bear"
 #: the kinds the recording reader gives back, compared item by item with what was handed over
 READ_BACK = (Frame, MotionCommand, WheelCommand, Pose, LaserScan, Perception, StateTransition)
@@ -362,7 +362,7 @@ def mission_under_fault(
     recorder: Recorder | None = None
     fw: Firmware | None = None
     try:
-        rig = SimRig(config, MAP, start="start", target_at="target")
+        rig = SimRig(config, BUNDLED_MAP, start="start", target_at="target")
         fw_config = config.with_devices(rig.device_strings())
         watch, truth = BusWatch(rig, config), TruthScans(rig, config)
         fault.prepare(rig)

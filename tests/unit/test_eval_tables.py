@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rover_fw.cli.bench_table import BUNDLED_MAP
 from rover_fw.eval.grid import EvalGrid, Pair, load_grid
 from rover_fw.eval.plots import write_plots
 from rover_fw.eval.tables import (
@@ -25,9 +26,6 @@ from rover_fw.eval.tables import (
 )
 from rover_fw.eval.trial import TrialResult, TrialSpec
 
-BUNDLED_MAP = (
-    Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
-)
 PAIRS = [
     Pair("start", "target", (0.0, -1.0), (-5.8, 1.0)),
     Pair("start", "aisle", (0.0, -1.0), (3.6, -3.0)),

@@ -12,6 +12,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rover_fw.cli.bench_table import BUNDLED_MAP
 from sim_hal.world.occupancy import (
     FREE,
     OCCUPIED,
@@ -23,8 +24,6 @@ from sim_hal.world.occupancy import (
 )
 from sim_hal.world.places import load_places
 from sim_hal.world.rectangles import SIDES, Rect, merge_rectangles, open_sides, rasterize, row_runs
-
-BUNDLED = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 
 
 def write_map(tmp: Path, pixels: np.ndarray, suffix: str = ".pgm", **keys: object) -> Path:
@@ -166,15 +165,15 @@ def test_the_map_whose_yaml_points_at_a_png(shared_data: Path) -> None:
 
 
 def test_bundled_demo_map_equals_the_shared_copy(shared_data: Path) -> None:
-    ours = load_map(BUNDLED)
+    ours = load_map(BUNDLED_MAP)
     theirs = load_map(shared_data / "maps/aws_small_warehouse/005/map.yaml")
     assert np.array_equal(ours.grid, theirs.grid) and ours.origin == theirs.origin
-    assert (BUNDLED.parent / "NOTICE.md").read_text().count("MIT-0") >= 1
+    assert (BUNDLED_MAP.parent / "NOTICE.md").read_text().count("MIT-0") >= 1
 
 
 def test_bundled_places_lie_on_free_floor() -> None:
-    m = load_map(BUNDLED)
-    places = load_places(BUNDLED)
+    m = load_map(BUNDLED_MAP)
+    places = load_places(BUNDLED_MAP)
     assert {"start", "target"} <= set(places)
     for place in places.values():
         assert m.state_at(place.x, place.y) == FREE, place

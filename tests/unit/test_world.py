@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from hal.kinematics import Drive, Kinematics
+from rover_fw.cli.bench_table import BUNDLED_MAP
 from rover_fw.config import RoverConfig, load_config_text
 from sim_hal.world import OccupancyMap, World
 from sim_hal.world.occupancy import OCCUPIED
 from tests.measure.wall_sides import every_side, random_views, render_all
 
-BUNDLED = Path(__file__).resolve().parents[2] / "rover_fw/assets/maps/aws_small_warehouse/map.yaml"
 RADIUS = RoverConfig().geometry.robot_radius_m
 
 
@@ -170,7 +170,7 @@ def test_props_block_rays_and_motion() -> None:
 
 
 def test_target_placement_by_name_and_coordinates() -> None:
-    with World.from_map(BUNDLED, backend="tiny") as world:
+    with World.from_map(BUNDLED_MAP, backend="tiny") as world:
         start = world.places["start"]
         pose = world.robot_pose()
         assert (pose.x, pose.y, pose.yaw) == pytest.approx((start.x, start.y, start.yaw))
@@ -262,7 +262,7 @@ def test_a_wall_close_ahead_fills_the_view_even_when_touching_it() -> None:
 @pytest.mark.timeout(60, method="thread")  # a regression hangs inside C: only a thread can tell
 def test_axis_aligned_views_of_grid_walls_render() -> None:
     # TinyRenderer never returned for a view exactly along +y on this map (w = 0 vertices).
-    with World.from_map(BUNDLED, backend="tiny") as world:
+    with World.from_map(BUNDLED_MAP, backend="tiny") as world:
         start = world.places["start"]
         for yaw in (math.pi / 2, -math.pi / 2, 0.0, math.pi):
             world.set_robot_pose(start.x, start.y, yaw)
@@ -271,10 +271,10 @@ def test_axis_aligned_views_of_grid_walls_render() -> None:
 
 def test_wall_sides_no_free_cell_can_see_are_left_out_of_the_render() -> None:
     """The same views with every side of every wall box drawn: the same pixels."""
-    with World.from_map(BUNDLED, backend="tiny") as world:
+    with World.from_map(BUNDLED_MAP, backend="tiny") as world:
         poses = random_views(world, 8, seed=3)
         culled = render_all(world, poses, (96, 72))
-    with every_side(), World.from_map(BUNDLED, backend="tiny") as world:
+    with every_side(), World.from_map(BUNDLED_MAP, backend="tiny") as world:
         whole = render_all(world, poses, (96, 72))
     for a, b in zip(culled, whole, strict=True):
         assert np.array_equal(a.seg, b.seg)
@@ -340,7 +340,7 @@ def test_full_size_render_agrees_between_backends() -> None:
     seg = {}
     for backend in ("tiny", "egl"):
         try:
-            world = World.from_map(BUNDLED, backend=backend)
+            world = World.from_map(BUNDLED_MAP, backend=backend)
         except RenderBackendError as exc:
             pytest.skip(str(exc))
         with world:
