@@ -108,7 +108,7 @@ class Mission:
         self._machine = MissionMachine(self._callbacks(), listener)
         fire = self._machine.fire
         omni = config.geometry.drive == "omni_x"
-        self._halted = HaltedMode(self.trap, fire, self.lock)
+        self._halted = HaltedMode(self.trap, fire)
         self._trapped = TrappedMode(config.trap, self.backup, omni, fire)
         self._navigate = NavigateMode(
             self.mixer,
@@ -331,7 +331,6 @@ class Mission:
         return {
             "look_around_enabled": lambda _ev: self.config.ablation.look_around,
             "halted_while_driving": lambda _ev: self._halted.holds_drive,
-            "approaching": lambda _ev: self._halted.interrupted == TARGET_LOCK,
             "returns_here": lambda ev: ev.transition.dest == self._halted.interrupted,
             "halt_clear": lambda _ev: self._halted.clear(self._supervisor_halt),
             "begin_mission": self._begin_mission,

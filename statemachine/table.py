@@ -98,14 +98,6 @@ TRANSITIONS: tuple[Transition, ...] = (
     },
     {"trigger": "lose", "source": TARGET_LOCK, "dest": NAVIGATE, "after": "begin_navigate"},
     {"trigger": "succeed", "source": TARGET_LOCK, "dest": DONE, "after": "finish_mission"},
-    # the kill-switch stopped the approach before the target: arrived (HaltedMode)
-    {
-        "trigger": "succeed",
-        "source": HALTED,
-        "dest": DONE,
-        "conditions": "approaching",
-        "after": "finish_mission",
-    },
     {"trigger": "fail", "source": [*MOVING, HALTED], "dest": FAILED, "after": "finish_mission"},
     {"trigger": "halt", "source": list(MOVING), "dest": HALTED, "before": "remember_halt"},
     # a second halt cause while halted latches it without leaving the state

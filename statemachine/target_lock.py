@@ -108,25 +108,14 @@ class TargetLockBehaviour:
         """Best target score of the near row straight ahead."""
         return float(p.target[0, ahead_columns(p.cols)].max())
 
-    def arrival(self, p: Perception, forward_range: float | None) -> str | None:
-        """Count frame ``p`` towards the success rule; why it holds, or None while it does not.
-
-        Fed the frames of the approach, and those of a kill-switch halt that stopped it
-        (the rover standing before what halted it: the bear, if the rule holds).
-        """
+    def _success(self, p: Perception, forward_range: float | None) -> bool:
         s = self.settings
         near = self.near_ahead(p)
         self.success_streak = self.success_streak + 1 if near >= s.success_threshold else 0
         in_range = (
             s.success_range_m is None or forward_range is None or forward_range <= s.success_range_m
         )
-        if self.success_streak < s.success_frames or not in_range:
-            return None
-        rng = "" if forward_range is None else f", forward range {forward_range:.2f} m"
-        return (
-            f"near-row target ahead {near:.2f} >= {s.success_threshold} "
-            f"for {self.success_streak} frames{rng}"
-        )
+        return self.success_streak >= s.success_frames and in_range
 
     def update(
         self,
@@ -157,10 +146,14 @@ class TargetLockBehaviour:
             else:
                 turn = side(self.last_bearing) * s.search_yaw_rate_rad_s  # dead ahead: left
                 self._command = MotionCommand(yaw_rate=turn, stamp=now, source_stamp=p.stamp)
-            arrived = self.arrival(p, forward_range)
-            if arrived is not None:
+            if self._success(p, forward_range):
+                near = self.near_ahead(p)
+                rng = "" if forward_range is None else f", forward range {forward_range:.2f} m"
                 return LockStep(
-                    MotionCommand(stamp=now, source_stamp=p.stamp), success=True, reason=arrived
+                    MotionCommand(stamp=now, source_stamp=p.stamp),
+                    success=True,
+                    reason=f"near-row target ahead {near:.2f} >= {s.success_threshold} "
+                    f"for {self.success_streak} frames{rng}",
                 )
         unseen = now - self.last_seen
         if unseen >= s.lost_timeout_s:

@@ -6,29 +6,23 @@ halt that holds a drive (navigate, target lock) feeds the trap detector, so a ro
 pinned against an obstacle is trapped; an operator halt never is, nor another hold (an
 FC link lost, an ESC silent, a blind LiDAR, starved perception): nothing blocks the way
 then, so the time held is not a lack of progress and the trap window starts afresh on
-resume. A kill-switch halt of the target approach goes on counting the frames towards the
-success rule: the rover stopped before the bear has arrived (without it, the approach
-was halted, resumed, halted again and trapped, 0.6 m from the bear, until time ran out).
+resume.
 """
 
 from __future__ import annotations
 
 from hal.types import MotionCommand
 from statemachine.modes.base import OPERATOR, SUPERVISOR, Change, Fire, Mode, Tick
-from statemachine.table import DRIVING, TARGET_LOCK
-from statemachine.target_lock import TargetLockBehaviour
+from statemachine.table import DRIVING
 from statemachine.trap import TrapDetector
 
 
 class HaltedMode(Mode):
     """Zero velocity; resumes once no halt holds, or reports a trap while a drive is held."""
 
-    def __init__(
-        self, trap: TrapDetector, fire: Fire, lock: TargetLockBehaviour | None = None
-    ) -> None:
+    def __init__(self, trap: TrapDetector, fire: Fire) -> None:
         self.trap = trap
         self.fire = fire
-        self.lock = lock
         self.interrupted: str | None = None  # the moving state the halt interrupted
         self.operator = False  # an operator halt latched until resume()
         self._had_operator = False  # this halt included an operator halt
@@ -68,22 +62,10 @@ class HaltedMode(Mode):
         elif self.holds_drive and not tick.proximity:
             self._had_other = True
         elif self.holds_drive:
-            if self._arrived(tick):
-                return MotionCommand()
             verdict = self.trap.update(tick.now, tick.distance, halted=True)
             if verdict is not None:
                 self.fire("trap", tick.now, verdict.reason)
         return MotionCommand()
-
-    def _arrived(self, tick: Tick) -> bool:
-        """Fire ``succeed`` when the kill-switch stopped the approach before the target."""
-        if self.lock is None or self.interrupted != TARGET_LOCK or tick.perception is None:
-            return False
-        reason = self.lock.arrival(tick.perception, tick.forward_range)
-        if reason is None:
-            return False
-        self.fire("succeed", tick.now, f"{reason}, halted by the kill-switch")
-        return True
 
     def exit(self, tick: Tick, change: Change) -> None:
         """Resume ends the halt; a trap gives up the drive it held.

@@ -316,44 +316,6 @@ def test_success_rule_ends_the_mission_done() -> None:
     assert rig.tick(target_near).is_zero()
 
 
-
-def test_a_kill_switch_halt_before_the_target_is_arrival() -> None:
-    """The kill-switch stopped the approach with the bear straight ahead in range: done,
-    not halted, resumed, halted again and trapped 0.6 m from it until time runs out."""
-    rig = MissionRig()
-    to_target_lock(rig)
-    rig.tick(target_near, halted=True, forward_range=0.5)
-    assert rig.state == HALTED and rig.mission.halted_from == TARGET_LOCK
-    for _ in range(RoverConfig().target_lock.success_frames):  # the frames of the halt
-        assert rig.state == HALTED
-        rig.tick(target_near, halted=True, forward_range=0.5, move=False)
-    assert rig.state == DONE
-    record = rig.last()
-    assert (record.source, record.trigger) == (HALTED, "succeed")
-    assert "halted by the kill-switch" in record.reason
-
-
-@pytest.mark.parametrize(
-    ("interrupted", "forward_range", "proximity"),
-    [
-        (NAVIGATE, 0.5, True),  # no approach under way: a bear seen while halted is a spot
-        (TARGET_LOCK, 2.0, True),  # what halted it stands nearer than the bear
-        (TARGET_LOCK, 0.5, False),  # not the kill-switch (an FC link lost): no drive held
-    ],
-)
-def test_a_halt_is_no_arrival_unless_it_stopped_the_approach_in_range(
-    interrupted: str, forward_range: float, proximity: bool
-) -> None:
-    rig = MissionRig()
-    (to_target_lock if interrupted == TARGET_LOCK else to_navigate)(rig)
-    for _ in range(3 * RoverConfig().target_lock.success_frames):
-        rig.tick(
-            target_near, halted=True, forward_range=forward_range, proximity=proximity, move=False
-        )
-    assert rig.state in (HALTED, TRAPPED)
-    assert all(r.trigger != "succeed" for r in rig.mission.history)
-
-
 # ---------------------------------------------------------------- limits
 @pytest.mark.parametrize("state", [*MOVING, HALTED])
 @pytest.mark.parametrize("limit", ["distance", "time"])
