@@ -230,6 +230,7 @@ sim:                                    # the simulated world behind the sim dev
   robot_height_m: 0.25                  # height of the robot's collision cylinder (radius geometry.robot_radius_m)
   wall_height_m: 2.0                    # occupied map cells are extruded this high
   wall_cell_m: 0.05                     # finer maps are merged to the largest cell size not above this
+  wall_chunk_m: 0.5                     # TinyRenderer draws only the wall chunks (this size) a level view can see; 0 = every wall
   unknown_cells: occupied               # unknown map cells become walls (occupied) or floor (free)
   near_clip_m: 0.01                     # camera near plane (a wall touching the robot stays in view)
   far_clip_m: 40.0                      # camera far plane; farther pixels have depth = this

@@ -28,6 +28,23 @@ PROP_SIZES: dict[str, tuple[float, float, float]] = {
     "shelf": (1.2, 0.45, 1.6),
 }
 TARGET_HEIGHT_M = 0.45
+STATIC_GROUP = 2  # Bullet's collision filter group of static bodies (props, the target)
+WALL_GROUP = 1 << 5  # the walls' own group, so that a ray test can ask for walls alone
+WALL_MASK = 0xFFFF & ~(STATIC_GROUP | WALL_GROUP)  # what the walls collide with, as before
+
+
+@dataclass(frozen=True)
+class WallLayout:
+    """The walls as :meth:`Scene.add_map` built them: what wall culling is made from."""
+
+    body: int  # the walls' body (collisions, ray casts, segment id)
+    rects: tuple[Rect, ...]
+    sides: tuple[tuple[bool, bool, bool, bool], ...]  # the sides of each the renderer draws
+    blocked: np.ndarray  # the padded wall grid the rectangles cover
+    resolution: float
+    base: tuple[float, float, float]  # world position of the grid's cell (0, 0) corner
+    yaw: float
+    height: float
 
 
 @dataclass(frozen=True)
@@ -55,6 +72,7 @@ class Scene:
         self._textures: dict[Path, int] = {}
         self._meshes = 0
         self._lut: np.ndarray | None = None  # segment id + 1 -> kind index (kind_index)
+        self.walls: WallLayout | None = None  # what add_map built (wall culling reads it)
 
     @property
     def cid(self) -> int:
@@ -133,6 +151,11 @@ class Scene:
             )
         return body
 
+    def add_visual(self, obj_text: str, position: tuple[float, float, float], yaw: float) -> int:
+        """A static body with a wall-textured mesh and no collision shape (drawn only)."""
+        vis, _ = self._visual_mesh(obj_text)
+        return self._body(vis, -1, position, yaw, assets.WALL_TEXTURE)
+
     def _register(self, body: Body) -> Body:
         self.bodies[body.id] = body
         self._lut = None
@@ -167,7 +190,13 @@ class Scene:
                 physicsClientId=self.cid,
             )
             walls = self._body(vis, col, base, yaw, assets.WALL_TEXTURE)
+            self.p.setCollisionFilterGroupMask(
+                walls, -1, WALL_GROUP, WALL_MASK, physicsClientId=self.cid
+            )
             self._register(Body(walls, "wall", "walls", base[0], base[1], yaw, 0.0))
+            self.walls = WallLayout(
+                walls, tuple(rects), tuple(seen), blocked, res, base, yaw, wall_height
+            )
         h, w = blocked.shape
         vis, _ = self._visual_mesh(
             floor_obj(0.0, 0.0, w * res, h * res, tile_m=assets.FLOOR_TILE_M, patch_m=2.0)

@@ -23,6 +23,7 @@ import numpy as np
 from hal.kinematics import Drive
 from hal.types import Attitude, ImuSample, Pose
 from sim_hal.settings import SimSettings
+from sim_hal.world.culling import WallCuller
 from sim_hal.world.engine import Backend, CameraImage, Engine
 from sim_hal.world.occupancy import OccupancyMap, downsample_factor, load_map
 from sim_hal.world.places import COMPUTED, FreeSpace, Place, load_places, with_default_places
@@ -68,6 +69,7 @@ class World:
         self.drive = Drive(self.config.geometry)  # built once: its pseudo-inverse costs an SVD
         self._lock = threading.RLock()
         self.engine = Engine(backend or sim.render_backend)
+        self._culler: WallCuller | None = None
         try:
             # Bodies with visual shapes are made on the GL thread (see Engine).
             self.scene = Scene(self.engine)
@@ -431,13 +433,45 @@ class World:
             raise ValueError(f"render size {w}x{h} too small")
         hfov = math.radians(hfov_deg or self.config.geometry.camera_hfov_deg)
         vfov = math.degrees(2.0 * math.atan(math.tan(hfov / 2.0) * h / w))
-        sim = self.config.sim
         with self._lock:
             if eye is None or look_at is None:
                 eye, look_at = self.camera_pose()
-            return self.engine.render(
-                w, h, eye, look_at, vfov_deg=vfov, near=sim.near_clip_m, far=sim.far_clip_m
-            )
+            culler = self._wall_culler()
+            if culler is None:
+                return self._render(w, h, eye, look_at, vfov)
+            view, look = eye, look_at
+
+            def culled() -> CameraImage:  # on the GL thread: chunks hidden, then the render
+                if culler.applies(view, look):
+                    yaw = math.atan2(look[1] - view[1], look[0] - view[0])
+                    culler.show(culler.visible(view, yaw, hfov, w))
+                else:
+                    culler.show_all()
+                image = self._render(w, h, view, look, vfov)
+                return CameraImage(image.rgb, culler.segment_ids(image.seg), image.depth)
+
+            return self.engine.on_gl(culled)
+
+    def _render(
+        self,
+        w: int,
+        h: int,
+        eye: tuple[float, float, float],
+        look_at: tuple[float, float, float],
+        vfov: float,
+    ) -> CameraImage:
+        sim = self.config.sim
+        return self.engine.render(
+            w, h, eye, look_at, vfov_deg=vfov, near=sim.near_clip_m, far=sim.far_clip_m
+        )
+
+    def _wall_culler(self) -> WallCuller | None:
+        """The culler of TinyRenderer's walls, made at the first render so that every body
+        made before it keeps its id (the oracle's place keys read segment ids)."""
+        chunk = self.config.sim.wall_chunk_m
+        if self._culler is None and chunk > 0 and self.backend == "tiny" and self.scene.walls:
+            self._culler = self.engine.on_gl(WallCuller, self.scene, self.scene.walls, chunk)
+        return self._culler
 
     def render_robot_view(
         self, width: int, height: int, hfov_deg: float

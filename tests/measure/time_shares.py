@@ -82,7 +82,7 @@ def main() -> None:
     args = parser.parse_args()
     spent: Counter[str] = Counter()
     with timers(spent), tempfile.TemporaryDirectory(prefix="time-shares-") as out:
-        sim_s, wall = lockstep_mission(
+        sim_s, wall, _ = lockstep_mission(
             args.map, args.target_at, args.sim_s, Path(out), start=args.start
         )
     print(f"{args.map}: {sim_s:.1f} s simulated in {wall:.1f} s (RTF {sim_s / wall:.2f})")

@@ -21,6 +21,7 @@ from unittest import mock
 import numpy as np
 
 from rover_fw.cli.bench_table import BUNDLED_MAP
+from sim_hal.settings import SimSettings
 from sim_hal.world.engine import CameraImage
 from sim_hal.world.world import World
 
@@ -32,10 +33,13 @@ def every_side() -> Iterator[None]:
         yield
 
 
-def random_views(world: World, count: int, seed: int) -> list[tuple[float, float, float]]:
-    """``count`` seeded poses on free cells reachable from the start, clear of walls."""
+def random_views(
+    world: World, count: int, seed: int, clearance_m: float = 0.1
+) -> list[tuple[float, float, float]]:
+    """``count`` seeded poses on free cells reachable from the start, ``clearance_m``
+    clear of walls beyond the robot's radius."""
     rng = np.random.default_rng(seed)
-    clearance = world.robot.radius + 0.1
+    clearance = world.robot.radius + clearance_m
     x0, y0 = world.robot.x, world.robot.y
     poses = []
     for _ in range(count):
@@ -54,39 +58,65 @@ def render_all(
     return out
 
 
+def compare(
+    worlds: dict[str, World],
+    poses: list[tuple[float, float, float]],
+    size: tuple[int, int],
+    rounds: int,
+) -> None:
+    """Render ``poses`` in each world, alternating the order round by round; print the
+    best mean time a render of each, their ratio to the first, and the values that differ
+    from the first world's images."""
+    best = dict.fromkeys(worlds, math.inf)
+    images: dict[str, list[CameraImage]] = {}
+    for k in range(rounds):
+        order = list(worlds.items())
+        for name, world in order if k % 2 == 0 else order[::-1]:
+            began = time.perf_counter()
+            images[name] = render_all(world, poses, size)
+            best[name] = min(best[name], (time.perf_counter() - began) / len(poses))
+    first = next(iter(worlds))
+    print(f"  {len(poses)} views at {size[0]}x{size[1]}")
+    for name, seconds in best.items():
+        ratio = f", {seconds / best[first]:.2f}x {first}'s" if name != first else ""
+        print(f"  {name}: {seconds * 1e3:.2f} ms a render (best of {rounds} rounds){ratio}")
+    for name in list(worlds)[1:]:
+        a, b = images[first], images[name]
+        differ = {
+            "rgb": sum(int((x.rgb != y.rgb).sum()) for x, y in zip(a, b, strict=True)),
+            "depth": sum(int((x.depth != y.depth).sum()) for x, y in zip(a, b, strict=True)),
+            "segmentation": sum(int((x.seg != y.seg).sum()) for x, y in zip(a, b, strict=True)),
+        }
+        print(
+            f"  values of {name} that differ: " + ", ".join(f"{k} {v}" for k, v in differ.items())
+        )
+
+
+def size_arg(text: str) -> tuple[int, int]:
+    width, height = (int(v) for v in text.split("x"))
+    return width, height
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default=str(BUNDLED_MAP))
     parser.add_argument("--views", type=int, default=40)
     parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--size", default="160x120")
+    parser.add_argument("--size", type=size_arg, default=(160, 120))
     args = parser.parse_args()
-    width, height = (int(v) for v in args.size.split("x"))
+    whole_walls = SimSettings(sim={"wall_chunk_m": 0.0})  # the sides alone, no chunk culling
     with (
-        World.from_map(args.map, backend="tiny") as culled,
+        World.from_map(args.map, whole_walls, backend="tiny") as culled,
         every_side(),
-        World.from_map(args.map, backend="tiny") as whole,
+        World.from_map(args.map, whole_walls, backend="tiny") as whole,
     ):
-        poses = random_views(culled, args.views, seed=0)
-        best = {"culled": math.inf, "every side": math.inf}
-        images: dict[str, list[CameraImage]] = {}
-        for k in range(args.rounds):
-            order = [("culled", culled), ("every side", whole)]
-            for name, world in order if k % 2 == 0 else order[::-1]:
-                began = time.perf_counter()
-                images[name] = render_all(world, poses, (width, height))
-                best[name] = min(best[name], (time.perf_counter() - began) / len(poses))
-    a, b = images["culled"], images["every side"]
-    differ = {
-        "rgb": sum(int((x.rgb != y.rgb).sum()) for x, y in zip(a, b, strict=True)),
-        "depth": sum(int((x.depth != y.depth).sum()) for x, y in zip(a, b, strict=True)),
-        "segmentation": sum(int((x.seg != y.seg).sum()) for x, y in zip(a, b, strict=True)),
-    }
-    print(f"{args.map}: {culled.wall_boxes} wall boxes, {len(poses)} views at {args.size}")
-    for name, seconds in best.items():
-        print(f"  {name}: {seconds * 1e3:.2f} ms a render (best of {args.rounds} rounds)")
-    print(f"  every side / culled: {best['every side'] / best['culled']:.2f}x")
-    print("  values that differ: " + ", ".join(f"{k} {v}" for k, v in differ.items()))
+        print(f"{args.map}: {culled.wall_boxes} wall boxes")
+        compare(
+            {"culled": culled, "every side": whole},
+            random_views(culled, args.views, 0),
+            args.size,
+            args.rounds,
+        )
 
 
 if __name__ == "__main__":

@@ -1,0 +1,50 @@
+"""Render time with the wall chunks a view cannot see hidden, against every wall drawn.
+
+``python -m tests.measure.wall_culling [--map MAP] [--views N] [--rounds R] [--size WxH]
+[--chunk M ...]`` builds the map once as the simulator does (``sim.wall_chunk_m``, 1 m;
+or each ``--chunk`` given) and once with ``sim.wall_chunk_m`` 0, renders the same seeded
+views in each (half of them from ``N`` free cells 0.1 m clear of walls, half from cells
+touching distance, as a rover beside a wall), the worlds alternated round by round, and
+prints the best mean time a render of each, the ratio, and how many values differ
+from the whole walls' images (none expected: sim_hal/world/culling.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+
+from rover_fw.cli.bench_table import BUNDLED_MAP
+from sim_hal.settings import SimSettings
+from sim_hal.world.world import World
+from tests.measure.wall_sides import compare, random_views, size_arg
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--map", default=str(BUNDLED_MAP))
+    parser.add_argument("--views", type=int, default=40)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--size", type=size_arg, default=(160, 120))
+    parser.add_argument("--chunk", type=float, nargs="*", default=[SimSettings().sim.wall_chunk_m])
+    args = parser.parse_args()
+    with contextlib.ExitStack() as stack:
+        worlds = {
+            "every wall": World.from_map(
+                args.map, SimSettings(sim={"wall_chunk_m": 0.0}), backend="tiny"
+            )
+        }
+        for chunk in args.chunk:
+            config = SimSettings(sim={"wall_chunk_m": chunk})
+            worlds[f"{chunk:g} m chunks"] = World.from_map(args.map, config, backend="tiny")
+        for world in worlds.values():
+            stack.enter_context(world)
+        first = worlds["every wall"]
+        half = args.views // 2
+        poses = random_views(first, half, 0) + random_views(first, args.views - half, 1, 0.04)
+        print(f"{args.map}: {first.wall_boxes} wall boxes")
+        compare(worlds, poses, args.size, args.rounds)
+
+
+if __name__ == "__main__":
+    main()
