@@ -26,11 +26,10 @@ import numpy as np
 
 from sim_hal.world import assets
 from sim_hal.world.meshes import boxes_obj
+from sim_hal.world.rays import cast_level
 from sim_hal.world.scene import WALL_GROUP, Scene, WallLayout
 
 LEVEL_TOLERANCE = 1e-9  # |sin pitch| above this: a tilted view, drawn whole
-RAY_STEP_M = 1.0  # rays' first leg; each next one twice as long (cost grows with length)
-RAY_OVERLAP_M = 0.01  # each leg starts this far back: a face on a leg's end is not lost
 GRAZE_M = 0.002  # a hit this close to a cell corner may be a widened edge: go on past it
 
 
@@ -90,11 +89,8 @@ class WallCuller:
         A ray at every pixel column's direction, and one past each edge, to where it
         leaves the map, marks the chunks of the cell it ends in and of that cell's
         neighbours. Bullet widens a triangle's edges a little for ray tests (about 1e-4
-        of its size): a hit within GRAZE_M of a cell corner may be the ray passing a
+        of its size): a hit within GRAZE_M of an outer corner may be the ray passing a
         wall's edge that the renderer sees past, so the ray goes on from beyond it.
-        Bullet's ray tests cost in proportion to length whatever they hit first, so the
-        rays go out in legs, RAY_STEP_M and then twice the last, and stop at their first
-        hit.
         """
         ndc = (2.0 * np.arange(-1, width + 2) - width) / width
         angles = yaw + np.arctan(ndc * math.tan(hfov_rad / 2))
@@ -104,44 +100,15 @@ class WallCuller:
         with np.errstate(divide="ignore"):
             exits = np.where(d > 0, (hi - origin) / d, np.where(d < 0, (lo - origin) / d, np.inf))
         reach = np.maximum(exits.min(axis=1), 0.0) + self.layout.resolution
-        start = np.zeros(len(angles))  # where each ray's next leg starts
         ends: list[np.ndarray] = []
-        going = np.arange(len(angles))
-        leg = RAY_STEP_M
-        while going.size:
-            a = start[going]
-            b = np.minimum(a + leg, reach[going])
-            leg *= 2.0
-            hit, t = self._cast(eye, origin, d[going], a, b)
-            ends.append(origin + d[going[hit]] * t[hit, None])
-            graze = np.zeros_like(hit)
-            graze[hit] = self._near_corner(ends[-1])
-            # Past a grazed corner; else the leg's end, a little back (a face on it is kept).
-            start[going] = np.where(hit, t + GRAZE_M, b - RAY_OVERLAP_M)
-            going = going[np.where(hit, graze & (start[going] < reach[going]), b < reach[going])]
-        return self._chunks_at(np.concatenate(ends)) if ends else np.zeros(len(self.bodies), bool)
 
-    def _cast(
-        self,
-        eye: tuple[float, float, float],
-        origin: np.ndarray,
-        d: np.ndarray,
-        a: np.ndarray,
-        b: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Wall-only rays from ``a`` to ``b`` along ``d``: hit or not, and where (distance)."""
-        z = eye[2]
-        frm = origin + d * a[:, None]
-        to = origin + d * b[:, None]
-        hits = self.scene.p.rayTestBatch(
-            [[x, y, z] for x, y in frm.tolist()],
-            [[x, y, z] for x, y in to.tolist()],
-            collisionFilterMask=WALL_GROUP,
-            physicsClientId=self.scene.cid,
-        )
-        hit = np.array([h[0] == self.layout.body for h in hits], dtype=bool)
-        fraction = np.array([h[2] for h in hits])
-        return hit, a + fraction * (b - a)
+        def past_corners(points: np.ndarray, _bodies: np.ndarray) -> np.ndarray:
+            ends.append(points)  # every hit marks its chunks, a grazed corner's too
+            return self._near_corner(points)
+
+        engine = self.scene.engine
+        cast_level(engine, eye, d, reach, mask=WALL_GROUP, go_past=past_corners, past_m=GRAZE_M)
+        return self._chunks_at(np.concatenate(ends)) if ends else np.zeros(len(self.bodies), bool)
 
     def _local(self, points: np.ndarray) -> np.ndarray:
         """World (x, y) -> the wall grid's frame, in cells."""

@@ -27,11 +27,11 @@ from sim_hal.world.culling import WallCuller
 from sim_hal.world.engine import Backend, CameraImage, Engine
 from sim_hal.world.occupancy import OccupancyMap, downsample_factor, load_map
 from sim_hal.world.places import COMPUTED, FreeSpace, Place, load_places, with_default_places
+from sim_hal.world.rays import cast_level
 from sim_hal.world.robot import RAY_MASK, Contact, Motion, RobotBody
 from sim_hal.world.scene import KINDS, PROP_SIZES, Body, Scene
 
 GRAVITY = 9.80665
-MAX_RAYS_PER_BATCH = 16384  # PyBullet's limit for rayTestBatch
 PLACEMENT_MARGIN_M = 0.1
 
 
@@ -367,33 +367,15 @@ class World:
         far = lidar.max_range_m if max_range is None else max_range
         near = lidar.min_range_m if min_range is None else min_range
         a = np.asarray(angles, dtype=float).ravel()
-        out = np.full(a.shape, np.nan)
         if a.size == 0:
-            return out
+            return np.full(np.shape(angles), np.nan)
         with self._lock:
             h = self.config.sim.lidar_height_m
             heading = self.robot.yaw + math.radians(lidar.mount_yaw_deg) + a
-            origin = np.array([self.robot.x, self.robot.y, h])
-            ends = np.stack(
-                [
-                    origin[0] + far * np.cos(heading),
-                    origin[1] + far * np.sin(heading),
-                    np.full_like(a, h),
-                ],
-                axis=1,
-            )
-            p = self.engine.p
-            for start in range(0, a.size, MAX_RAYS_PER_BATCH):
-                stop = min(a.size, start + MAX_RAYS_PER_BATCH)
-                hits = p.rayTestBatch(
-                    [origin.tolist()] * (stop - start),
-                    ends[start:stop].tolist(),
-                    collisionFilterMask=RAY_MASK,
-                    physicsClientId=self.engine.client,
-                )
-                for i, hit in enumerate(hits):
-                    if hit[0] >= 0:
-                        out[start + i] = hit[2] * far
+            directions = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+            origin = (self.robot.x, self.robot.y, h)
+            reach = np.full(a.size, far)
+            _, out = cast_level(self.engine, origin, directions, reach, mask=RAY_MASK)
         out[(out < near) | (out > far)] = np.nan
         return out.reshape(np.shape(angles))
 
@@ -466,11 +448,14 @@ class World:
         )
 
     def _wall_culler(self) -> WallCuller | None:
-        """The culler of TinyRenderer's walls, made at the first render so that every body
-        made before it keeps its id (the oracle's place keys read segment ids)."""
-        chunk = self.config.sim.wall_chunk_m
-        if self._culler is None and chunk > 0 and self.backend == "tiny" and self.scene.walls:
-            self._culler = self.engine.on_gl(WallCuller, self.scene, self.scene.walls, chunk)
+        """The culler of TinyRenderer's walls on a map of at least ``sim.cull_min_wall_boxes``
+        wall boxes, made at the first render so that every body made before it keeps its
+        id (the oracle's place keys read segment ids)."""
+        sim = self.config.sim
+        walls = self.scene.walls
+        wanted = sim.wall_chunk_m > 0 and self.backend == "tiny" and walls is not None
+        if self._culler is None and wanted and len(walls.rects) >= sim.cull_min_wall_boxes:
+            self._culler = self.engine.on_gl(WallCuller, self.scene, walls, sim.wall_chunk_m)
         return self._culler
 
     def render_robot_view(

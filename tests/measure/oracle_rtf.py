@@ -6,11 +6,11 @@
 for ``S`` simulated seconds, alternating two settings ``N`` times each: ``render``, the
 oracle's render (``sim.oracle.render_*``: 160 x 120 TinyRenderer, the default) against
 the camera's own (640 x 480 on ``sim.render_backend``, as before); ``culling``, the
-walls culled per view (``sim.wall_chunk_m``, the default) against every wall drawn. It
-prints the real-time factor (simulated / wall seconds, the world's start-up included)
-of each run, where each run ended, and the ratio of the medians. The bear stands out of
-sight (``north_bay`` by default) so every run lasts the whole ``S``. Side by side in
-one run: the host's load hits both alike.
+walls culled per view (``sim.wall_chunk_m``, whatever the map's wall boxes) against
+every wall drawn. It prints the real-time factor (simulated / wall seconds, the world's
+start-up included) of each run, where each run ended, and the ratio of the medians.
+The bear stands out of sight (``north_bay`` by default) so every run lasts the whole
+``S``. Side by side in one run: the host's load hits both alike.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ COMPARISONS: dict[str, dict[str, dict]] = {
         },
     },
     "culling": {
-        f"walls culled ({CHUNK_M:g} m chunks)": {},
+        f"walls culled ({CHUNK_M:g} m chunks)": {"cull_min_wall_boxes": 0},
         "every wall drawn": {"wall_chunk_m": 0.0},
     },
 }

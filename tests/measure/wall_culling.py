@@ -1,8 +1,9 @@
 """Render time with the wall chunks a view cannot see hidden, against every wall drawn.
 
 ``python -m tests.measure.wall_culling [--map MAP] [--views N] [--rounds R] [--size WxH]
-[--chunk M ...]`` builds the map once as the simulator does (``sim.wall_chunk_m``, 1 m;
-or each ``--chunk`` given) and once with ``sim.wall_chunk_m`` 0, renders the same seeded
+[--chunk M ...]`` builds the map once with the walls culled (``sim.wall_chunk_m``, or
+each ``--chunk`` given, on any map whatever ``sim.cull_min_wall_boxes`` says) and once
+with ``sim.wall_chunk_m`` 0, renders the same seeded
 views in each (half of them from ``N`` free cells 0.1 m clear of walls, half from cells
 touching distance, as a rover beside a wall), the worlds alternated round by round, and
 prints the best mean time a render of each, the ratio, and how many values differ
@@ -35,7 +36,7 @@ def main() -> None:
             )
         }
         for chunk in args.chunk:
-            config = SimSettings(sim={"wall_chunk_m": chunk})
+            config = SimSettings(sim={"wall_chunk_m": chunk, "cull_min_wall_boxes": 0})
             worlds[f"{chunk:g} m chunks"] = World.from_map(args.map, config, backend="tiny")
         for world in worlds.values():
             stack.enter_context(world)

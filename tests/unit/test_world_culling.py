@@ -20,8 +20,9 @@ PERC = Path(__file__).resolve().parents[2] / "../shared/data/maps/robosim2d_perc
 SIZE = (160, 120)
 
 
-def settings(chunk_m: float, **sim: object) -> SimSettings:
-    return SimSettings(sim={"wall_chunk_m": chunk_m, **sim})
+def settings(chunk_m: float) -> SimSettings:
+    """Culling at ``chunk_m`` (0: off) on any map, however few its wall boxes."""
+    return SimSettings(sim={"wall_chunk_m": chunk_m, "cull_min_wall_boxes": 0})
 
 
 def assert_same(a: Sequence[CameraImage], b: Sequence[CameraImage]) -> None:
@@ -119,7 +120,8 @@ def test_a_tilted_camera_draws_every_wall() -> None:
     poses = [(-1.5, 1.2, 0.0), (-3.0, 0.0, 0.3)]
     images = {}
     for chunk in (0.0, 0.5):
-        config = SimSettings.model_validate({**tilted, "sim": {"wall_chunk_m": chunk}})
+        sim = {"wall_chunk_m": chunk, "cull_min_wall_boxes": 0}
+        config = SimSettings.model_validate({**tilted, "sim": sim})
         with World(corridor(), config, backend="tiny") as world:
             images[chunk] = render_all(world, poses, SIZE)
             if chunk:
@@ -142,7 +144,10 @@ def test_the_rays_copy_of_the_walls_changes_no_lidar_range_and_no_contact() -> N
     assert runs[0.0][1] == runs[0.5][1] and runs[0.5][2] == runs[0.0][2] > 0
 
 
-def test_chunk_size_zero_builds_no_culler() -> None:
+def test_chunk_size_zero_or_an_open_map_builds_no_culler() -> None:
     with World(corridor(), settings(0.0), backend="tiny") as world:
         world.render(*SIZE)
         assert world._culler is None
+    with World(corridor(), backend="tiny") as world:  # 7 wall boxes: below the default
+        world.render(*SIZE)
+        assert world._culler is None and world.config.sim.cull_min_wall_boxes > 7
