@@ -1,4 +1,5 @@
-"""Timings of the sim world on this machine: renders per backend and size, steps, ray casts.
+"""Timings of the sim world on this machine: renders per backend and size, steps, ray casts,
+the oracle's render of the paper's scene with the walls culled and not.
 
 Run with ``make bench`` (``pytest tests/bench --benchmark-only --benchmark-enable``);
 skipped in the normal test run. docs/sim.md quotes the numbers.
@@ -8,12 +9,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rover_fw.cli.bench_table import BUNDLED_MAP
+from sim_hal.settings import SimSettings
 from sim_hal.world import RenderBackendError, World
+from tests.measure.wall_sides import random_views, render_all
 
 pytestmark = pytest.mark.bench
 
@@ -88,3 +92,19 @@ def test_build_bundled_world(benchmark) -> None:
         World.from_map(BUNDLED_MAP, backend="tiny").close()
 
     benchmark.pedantic(build, rounds=3, iterations=1)
+
+
+PERC = Path(__file__).resolve().parents[2] / "../shared/data/maps/robosim2d_perc/world.yaml"
+
+
+@pytest.mark.skipif(not PERC.exists(), reason="needs ../shared/data (the paper's scene)")
+@pytest.mark.parametrize("chunk", [0.0, 0.5], ids=["every-wall", "culled"])
+def test_oracle_render_of_the_paper_scene(benchmark, chunk: float) -> None:
+    """The oracle's 160 x 120 render of 20 seeded views, walls culled or not (one group)."""
+    sim = {"wall_chunk_m": chunk, "cull_min_wall_boxes": 0}
+    with World.from_map(PERC, SimSettings(sim=sim), backend="tiny") as world:
+        poses = random_views(world, 20, 0)
+        render_all(world, poses[:1], (160, 120))  # the culler's chunks are made here
+        benchmark.group = "oracle render, paper's scene, 20 views"
+        images = benchmark.pedantic(render_all, (world, poses, (160, 120)), rounds=3)
+    assert len(images) == 20 and all(img.seg.max() >= 0 for img in images)
