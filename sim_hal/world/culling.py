@@ -27,7 +27,7 @@ import numpy as np
 from sim_hal.world import assets
 from sim_hal.world.meshes import boxes_obj
 from sim_hal.world.rays import cast_level
-from sim_hal.world.scene import WALL_GROUP, Scene, WallLayout
+from sim_hal.world.scene import WALL_GROUP, Scene, WallLayout, wall_boxes
 
 LEVEL_TOLERANCE = 1e-9  # |sin pitch| above this: a tilted view, drawn whole
 GRAZE_M = 0.002  # a hit this close to a cell corner may be a widened edge: go on past it
@@ -51,10 +51,7 @@ class WallCuller:
         self.bodies: list[int] = []
         for members in groups.values():
             rects = [layout.rects[i] for i in members]
-            boxes = [
-                (r.ix0 * res, r.iy0 * res, 0.0, r.ix1 * res, r.iy1 * res, layout.height)
-                for r in rects
-            ]
+            boxes = wall_boxes(rects, res, layout.height)
             sides = [layout.sides[i] for i in members]
             obj = boxes_obj(boxes, assets.WALL_TILE_M, sides)
             for r in rects:

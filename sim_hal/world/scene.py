@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -174,9 +175,7 @@ class Scene:
         # The padded grid starts one cell before the map's lower-left corner.
         c, s = math.cos(yaw), math.sin(yaw)
         base = (ox - res * c + res * s, oy - res * s - res * c, 0.0)
-        boxes: list[Box] = [
-            (r.ix0 * res, r.iy0 * res, 0.0, r.ix1 * res, r.iy1 * res, wall_height) for r in rects
-        ]
+        boxes = wall_boxes(rects, res, wall_height)
         if boxes:
             # The renderer gets only the sides a free cell can see (a sixth fewer quads
             # on the paper's scene, the same pixels); collisions and ray casts keep
@@ -280,6 +279,12 @@ class Scene:
             self.p.removeBody(body_id, physicsClientId=self.cid)
             del self.bodies[body_id]
             self._lut = None
+
+
+def wall_boxes(rects: Sequence[Rect], resolution: float, height: float) -> list[Box]:
+    """The boxes of wall rectangles, floor to ``height``, in the wall grid's frame."""
+    res = resolution
+    return [(r.ix0 * res, r.iy0 * res, 0.0, r.ix1 * res, r.iy1 * res, height) for r in rects]
 
 
 def _shelf_parts(lx: float, ly: float, lz: float) -> list[Box]:

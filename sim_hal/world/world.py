@@ -454,7 +454,7 @@ class World:
         sim = self.config.sim
         walls = self.scene.walls
         wanted = sim.wall_chunk_m > 0 and self.backend == "tiny" and walls is not None
-        if self._culler is None and wanted and len(walls.rects) >= sim.cull_min_wall_boxes:
+        if self._culler is None and wanted and self.wall_boxes >= sim.cull_min_wall_boxes:
             self._culler = self.engine.on_gl(WallCuller, self.scene, walls, sim.wall_chunk_m)
         return self._culler
 

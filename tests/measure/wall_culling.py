@@ -3,30 +3,24 @@
 ``python -m tests.measure.wall_culling [--map MAP] [--views N] [--rounds R] [--size WxH]
 [--chunk M ...]`` builds the map once with the walls culled (``sim.wall_chunk_m``, or
 each ``--chunk`` given, on any map whatever ``sim.cull_min_wall_boxes`` says) and once
-with ``sim.wall_chunk_m`` 0, renders the same seeded
-views in each (half of them from ``N`` free cells 0.1 m clear of walls, half from cells
-touching distance, as a rover beside a wall), the worlds alternated round by round, and
+with ``sim.wall_chunk_m`` 0, renders the same ``N`` seeded views in each (half from
+free cells 0.1 m clear of walls, half from cells 0.04 m clear, as a rover beside a
+wall), the worlds alternated round by round, and
 prints the best mean time a render of each, the ratio, and how many values differ
 from the whole walls' images (none expected: sim_hal/world/culling.py).
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 
-from rover_fw.cli.bench_table import BUNDLED_MAP
 from sim_hal.settings import SimSettings
 from sim_hal.world.world import World
-from tests.measure.wall_sides import compare, random_views, size_arg
+from tests.measure.wall_sides import compare, random_views, views_parser
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--map", default=str(BUNDLED_MAP))
-    parser.add_argument("--views", type=int, default=40)
-    parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--size", type=size_arg, default=(160, 120))
+    parser = views_parser(__doc__)
     parser.add_argument("--chunk", type=float, nargs="*", default=[SimSettings().sim.wall_chunk_m])
     args = parser.parse_args()
     with contextlib.ExitStack() as stack:

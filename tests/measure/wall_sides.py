@@ -97,13 +97,18 @@ def size_arg(text: str) -> tuple[int, int]:
     return width, height
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def views_parser(doc: str) -> argparse.ArgumentParser:
+    """The arguments every render comparison takes: map, views, rounds, size."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--map", default=str(BUNDLED_MAP))
     parser.add_argument("--views", type=int, default=40)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--size", type=size_arg, default=(160, 120))
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    args = views_parser(__doc__).parse_args()
     whole_walls = SimSettings(sim={"wall_chunk_m": 0.0})  # the sides alone, no chunk culling
     with (
         World.from_map(args.map, whole_walls, backend="tiny") as culled,
