@@ -1,11 +1,14 @@
 """The sim camera: a :class:`hal.interfaces.Camera` that renders the world.
 
 Frames are rendered at ``rate_hz`` of *simulated* time, stamped with the sim
-clock at the instant they show. Attached to a :class:`~sim_hal.world.loop.SimLoop`
-(``loop.add_hook(camera.tick)``, done by :meth:`SimCamera.from_spec` when a loop
-is given) it renders inside the loop's step, so the image and its stamp always
-agree with the world. Without a loop, :meth:`read` renders on demand and, on a
-free-running clock, advances the clock to the next frame time.
+clock at the instant they show, and published ``sim.camera_latency_s`` later (a real
+camera's frame reaches the host after its exposure). Attached to a
+:class:`~sim_hal.world.loop.SimLoop` (``loop.add_hook(camera.tick)``; done by
+:meth:`SimCamera.from_spec` when a loop is given, which also hooks :meth:`begin` before
+every other device so the world's render worker draws while they tick) it renders
+inside the loop's step, so the image and its stamp always agree with the world.
+Without a loop, :meth:`read` renders on demand and, on a free-running clock, advances
+the clock to the next frame time.
 
 Fault hooks: :meth:`freeze` -- ``"repeat"`` re-delivers the last image with fresh
 stamps (a frozen sensor behind a live driver), ``"stop"`` delivers nothing,
@@ -20,7 +23,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -81,12 +84,14 @@ class SimCamera(Camera):
             )
         self.color_order = color_order
         self.period = 1.0 / self.rate_hz
-        self.render_seconds = 0.0  # wall time spent rendering, for the benchmarks
+        self.latency_s = world.config.sim.camera_latency_s
         self._next_due = clock.now()
         self._seq = 0
         self._delivered = 0
         self._latest: Frame | None = None
         self._views: OrderedDict[int, RenderedView] = OrderedDict()
+        #: Frames taken and not yet published: (stamp, render and pose, or None to repeat).
+        self._pending: deque[tuple[float, Any]] = deque()
         self._frozen: FreezeMode | None = None
         self._ticking = False
         self._closed = False
@@ -127,43 +132,69 @@ class SimCamera(Camera):
         )
         loop = context.get("loop")
         if loop is not None:
+            loop.add_hook(camera.begin, first=True)
             loop.add_hook(camera.tick)
         return camera
 
     # -- producing frames -------------------------------------------------------------
 
+    def begin(self, t: float) -> None:
+        """Loop hook run before the other devices': start the render due at ``t``, so a
+        render worker draws it while they tick (see :meth:`tick`)."""
+        self._ticking = True
+        self._start(t)
+
     def tick(self, t: float) -> None:
-        """Loop hook: render (or, frozen, repeat) a frame when one is due at time ``t``."""
+        """Loop hook: render (or, frozen, repeat) a frame when one is due at time ``t``, and
+        publish each frame whose ``sim.camera_latency_s`` is over, stamped when it was taken."""
         self._ticking = True
         self._tick(t)
 
     def _tick(self, t: float) -> None:
+        self._start(t)
+        self._deliver(t)
+
+    def _start(self, t: float) -> None:
         if t + 1e-9 < self._next_due or self._closed:
             return
         self._next_due = max(self._next_due + self.period, t)
         if self._frozen == "stop":
             return
         if self._frozen == "repeat" and self._latest is not None:
-            self._publish(self._latest.image, t, None)
-            return
-        if self._frozen == "black":
-            self._publish_black(t)
-            return
-        self.capture(t)
+            self._pending.append((t, None))
+        elif self._frozen == "black":
+            self._pending.append((t, self._black_view()))
+        else:
+            pending, eye, yaw = self.world.render_robot_view(self.width, self.height, self.hfov_deg)
+            self._pending.append((t, (pending, eye, yaw)))
+
+    def _deliver(self, t: float) -> None:
+        while self._pending and self._pending[0][0] + self.latency_s <= t + 1e-9:
+            stamp, what = self._pending.popleft()
+            if what is None:  # frozen: the last image again, freshly stamped
+                if self._latest is not None:
+                    self._publish(self._latest.image, stamp, None)
+                continue
+            view, eye, yaw = what
+            image = view if isinstance(view, CameraImage) else view.result()
+            self._publish_view(image, eye, yaw, stamp)
 
     def capture(self, t: float | None = None) -> Frame:
         """Render now (stamped ``t``, default the clock's time) and make it the newest frame."""
         stamp = self.clock.now() if t is None else t
-        started = time.perf_counter()
-        image, eye, yaw = self.world.render_robot_view(self.width, self.height, self.hfov_deg)
-        self.render_seconds += time.perf_counter() - started
+        pending, eye, yaw = self.world.render_robot_view(self.width, self.height, self.hfov_deg)
+        return self._publish_view(pending.result(), eye, yaw, stamp)
+
+    def _publish_view(
+        self, image: CameraImage, eye: tuple[float, float, float], yaw: float, stamp: float
+    ) -> Frame:
         pitch = math.radians(self.world.config.geometry.camera_pitch_deg)
         rgb = image.rgb if self.color_order is ColorOrder.RGB else image.rgb[:, :, ::-1].copy()
         view = (image, eye, yaw, pitch, math.radians(self.hfov_deg))
         return self._publish(rgb, stamp, view)
 
-    def _publish_black(self, t: float) -> Frame:
-        """A black frame whose render saw nothing: no body hit, every pixel at the far plane."""
+    def _black_view(self) -> tuple[CameraImage, tuple[float, float, float], float]:
+        """A render that saw nothing: no body hit, every pixel at the far plane."""
         eye, _look = self.world.camera_pose()
         shape = (self.height, self.width)
         image = CameraImage(
@@ -171,9 +202,7 @@ class SimCamera(Camera):
             np.full(shape, -1, np.int32),
             np.full(shape, self.world.config.sim.far_clip_m, np.float32),
         )
-        pitch = math.radians(self.world.config.geometry.camera_pitch_deg)
-        yaw = self.world.robot_pose().yaw
-        return self._publish(image.rgb, t, (image, eye, yaw, pitch, math.radians(self.hfov_deg)))
+        return image, eye, self.world.robot_pose().yaw
 
     def _publish(self, rgb: Any, stamp: float, view: tuple | None) -> Frame:
         with self._cond:

@@ -69,8 +69,13 @@ class SimLoop:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
-    def add_hook(self, hook: Hook) -> None:
-        self.hooks.append(hook)
+    def add_hook(self, hook: Hook, *, first: bool = False) -> None:
+        """Call ``hook(t)`` after each step's motion, after the hooks added before it
+        (``first``: before them)."""
+        if first:
+            self.hooks.insert(0, hook)
+        else:
+            self.hooks.append(hook)
 
     def step(self) -> float:
         """One step: motion, clock, hooks; returns the new simulated time."""

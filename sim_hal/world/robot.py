@@ -81,6 +81,11 @@ class RobotBody:
             self.id, (x, y, self.height / 2), (0.0, 0.0, 0.0, 1.0), physicsClientId=self.scene.cid
         )
 
+    def place_body(self, x: float, y: float) -> None:
+        """Put the body at (x, y), the robot's pose unchanged (the render worker's copy
+        of the body follows the parent's robot so)."""
+        self._place(x, y)
+
     def penetration(self, x: float, y: float) -> tuple[int, tuple[float, float]] | None:
         """The deepest obstacle the cylinder at (x, y) penetrates: (body id, unit normal)."""
         self._place(x, y)

@@ -74,6 +74,7 @@ class Scene:
         self._meshes = 0
         self._lut: np.ndarray | None = None  # segment id + 1 -> kind index (kind_index)
         self.walls: WallLayout | None = None  # what add_map built (wall culling reads it)
+        self.version = 0  # bumped by every body added or removed (the render worker's copy)
 
     @property
     def cid(self) -> int:
@@ -146,6 +147,7 @@ class Scene:
             baseOrientation=p.getQuaternionFromEuler((0.0, 0.0, yaw)),
             physicsClientId=self.cid,
         )
+        self.version += 1
         if texture is not None:
             p.changeVisualShape(
                 body, -1, textureUniqueId=self._texture(texture), physicsClientId=self.cid
@@ -279,6 +281,7 @@ class Scene:
             self.p.removeBody(body_id, physicsClientId=self.cid)
             del self.bodies[body_id]
             self._lut = None
+            self.version += 1
 
 
 def wall_boxes(rects: Sequence[Rect], resolution: float, height: float) -> list[Box]:

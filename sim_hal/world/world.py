@@ -11,6 +11,7 @@ in step with it.
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 from collections.abc import Sequence
@@ -28,8 +29,18 @@ from sim_hal.world.engine import Backend, CameraImage, Engine
 from sim_hal.world.occupancy import OccupancyMap, downsample_factor, load_map
 from sim_hal.world.places import COMPUTED, FreeSpace, Place, load_places, with_default_places
 from sim_hal.world.rays import cast_level
+from sim_hal.world.render_worker import (
+    DrawnRender,
+    PendingRender,
+    RenderRequest,
+    RenderWorker,
+    RenderWorkerError,
+    WorkerRender,
+)
 from sim_hal.world.robot import RAY_MASK, Contact, Motion, RobotBody
 from sim_hal.world.scene import KINDS, PROP_SIZES, Body, Scene
+
+log = logging.getLogger(__name__)
 
 GRAVITY = 9.80665
 PLACEMENT_MARGIN_M = 0.1
@@ -70,6 +81,8 @@ class World:
         self._lock = threading.RLock()
         self.engine = Engine(backend or sim.render_backend)
         self._culler: WallCuller | None = None
+        self._worker: RenderWorker | None = None
+        self._worker_off = not sim.render_worker  # also once a worker has failed
         try:
             # Bodies with visual shapes are made on the GL thread (see Engine).
             self.scene = Scene(self.engine)
@@ -132,6 +145,8 @@ class World:
             if self._closed:
                 return
             self._closed = True
+            if self._worker is not None:
+                self._worker.close()
             self.engine.close()
             self.scene.close()
 
@@ -408,6 +423,19 @@ class World:
         look_at: tuple[float, float, float] | None = None,
     ) -> CameraImage:
         """RGB, segmentation (body ids) and depth from the robot's camera (or ``eye``)."""
+        return self.render_async(width, height, hfov_deg, eye=eye, look_at=look_at).result()
+
+    def render_async(
+        self,
+        width: int | None = None,
+        height: int | None = None,
+        hfov_deg: float | None = None,
+        *,
+        eye: tuple[float, float, float] | None = None,
+        look_at: tuple[float, float, float] | None = None,
+    ) -> PendingRender:
+        """:meth:`render` of the world as it is now, drawn by the render worker while the
+        caller goes on (``sim.render_worker``), or in process before this returns."""
         cam = self.config.camera
         w = width or cam.width
         h = height or cam.height
@@ -418,21 +446,34 @@ class World:
         with self._lock:
             if eye is None or look_at is None:
                 eye, look_at = self.camera_pose()
-            culler = self._wall_culler()
-            if culler is None:
-                return self._render(w, h, eye, look_at, vfov)
-            view, look = eye, look_at
+            request = RenderRequest(w, h, eye, look_at, hfov, vfov, (self.robot.x, self.robot.y))
+            worker = self._render_worker()
+            if worker is not None:
+                try:
+                    return WorkerRender(worker, worker.submit(request), request, self._draw_here)
+                except RenderWorkerError as exc:
+                    self._worker_failed(exc)
+            return DrawnRender(self._draw_here(request))
 
-            def culled() -> CameraImage:  # on the GL thread: chunks hidden, then the render
-                if culler.applies(view, look):
-                    yaw = math.atan2(look[1] - view[1], look[0] - view[0])
-                    culler.show(culler.visible(view, yaw, hfov, w))
-                else:
-                    culler.show_all()
-                image = self._render(w, h, view, look, vfov)
-                return CameraImage(image.rgb, culler.segment_ids(image.seg), image.depth)
+    def _draw_here(self, request: RenderRequest) -> CameraImage:
+        """Draw in this process (on the GL thread)."""
+        with self._lock:
+            return self.engine.on_gl(self._draw, request)
 
-            return self.engine.on_gl(culled)
+    def _draw(self, request: RenderRequest) -> CameraImage:
+        """Draw ``request`` on the thread that owns the client (the GL thread, or the
+        worker's only thread), hiding the wall chunks it cannot see where the culler applies."""
+        w, h, eye, look = request.width, request.height, request.eye, request.look_at
+        culler = self._wall_culler()
+        if culler is None:
+            return self._render(w, h, eye, look, request.vfov_deg)
+        if culler.applies(eye, look):
+            yaw = math.atan2(look[1] - eye[1], look[0] - eye[0])
+            culler.show(culler.visible(eye, yaw, request.hfov, w))
+        else:
+            culler.show_all()
+        image = self._render(w, h, eye, look, request.vfov_deg)
+        return CameraImage(image.rgb, culler.segment_ids(image.seg), image.depth)
 
     def _render(
         self,
@@ -447,6 +488,40 @@ class World:
             w, h, eye, look_at, vfov_deg=vfov, near=sim.near_clip_m, far=sim.far_clip_m
         )
 
+    def _render_worker(self) -> RenderWorker | None:
+        """The worker of the scene as it is, forked at the first render after a body was
+        added or removed (so the parent never builds the culler's chunks); None where
+        renders are drawn in process (off, EGL, or a worker failed before)."""
+        if self._worker_off or self.backend != "tiny":
+            return None
+        version = self.scene.version
+        if self._worker is not None and self._worker.version != version:
+            self._worker.close()
+            self._worker = None
+        if self._worker is None:
+            worker = RenderWorker(version)
+            try:
+                self.engine.on_gl(worker.fork, self._draw_in_worker)
+            except (OSError, ValueError) as exc:
+                self._worker_failed(exc)
+                return None
+            self._worker = worker
+        return self._worker
+
+    def _draw_in_worker(self, request: RenderRequest) -> CameraImage:
+        """:meth:`_draw` in the forked child, whose copy of the robot's body is moved to
+        where the parent's stands. Nothing else runs there, so no lock is taken (a parent
+        thread may have held the world's at the fork)."""
+        self.robot.place_body(*request.robot_xy)
+        return self._draw(request)
+
+    def _worker_failed(self, exc: BaseException) -> None:
+        log.warning("render worker unavailable (%s); drawing in process", exc)
+        self._worker_off = True
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
+
     def _wall_culler(self) -> WallCuller | None:
         """The culler of TinyRenderer's walls on a map of at least ``sim.cull_min_wall_boxes``
         wall boxes, made at the first render so that every body made before it keeps its
@@ -460,12 +535,13 @@ class World:
 
     def render_robot_view(
         self, width: int, height: int, hfov_deg: float
-    ) -> tuple[CameraImage, tuple[float, float, float], float]:
-        """A render from the robot's camera with the eye and heading it was taken from."""
+    ) -> tuple[PendingRender, tuple[float, float, float], float]:
+        """A render from the robot's camera (see :meth:`render_async`) with the eye and
+        heading it is taken from."""
         with self._lock:
             eye, look = self.camera_pose()
-            image = self.render(width, height, hfov_deg, eye=eye, look_at=look)
-            return image, eye, self.robot.yaw
+            pending = self.render_async(width, height, hfov_deg, eye=eye, look_at=look)
+            return pending, eye, self.robot.yaw
 
     def kind_image(self, seg: np.ndarray) -> dict[str, np.ndarray]:
         """Boolean mask per body kind (floor, wall, box, shelf, target) of a segmentation."""

@@ -101,7 +101,7 @@ PERC = Path(__file__).resolve().parents[2] / "../shared/data/maps/robosim2d_perc
 @pytest.mark.parametrize("chunk", [0.0, 0.5], ids=["every-wall", "culled"])
 def test_oracle_render_of_the_paper_scene(benchmark, chunk: float) -> None:
     """The oracle's 160 x 120 render of 20 seeded views, walls culled or not (one group)."""
-    sim = {"wall_chunk_m": chunk, "cull_min_wall_boxes": 0}
+    sim = {"wall_chunk_m": chunk, "cull_min_wall_boxes": 0, "render_worker": False}
     with World.from_map(PERC, SimSettings(sim=sim), backend="tiny") as world:
         poses = random_views(world, 20, 0)
         render_all(world, poses[:1], (160, 120))  # the culler's chunks are made here

@@ -1,16 +1,20 @@
 """How fast does an oracle mission run with one setting of the sim against another?
 
 ``python -m tests.measure.oracle_rtf [--map MAP] [--target-at PLACE|X,Y]
-[--start PLACE|X,Y[,YAW_DEG]] [--sim-s S] [--repeat N] [--compare render|culling]
-[--out DIR]`` runs the same lockstep mission (oracle perception, the default config)
-for ``S`` simulated seconds, alternating two settings ``N`` times each: ``render``, the
-oracle's render (``sim.oracle.render_*``: 160 x 120 TinyRenderer, the default) against
-the camera's own (640 x 480 on ``sim.render_backend``, as before); ``culling``, the
-walls culled per view (``sim.wall_chunk_m``, whatever the map's wall boxes) against
-every wall drawn. It prints the real-time factor (simulated / wall seconds, the world's
-start-up included) of each run, where each run ended, and the ratio of the medians.
-The bear stands out of sight (``north_bay`` by default) so every run lasts the whole
-``S``. Side by side in one run: the host's load hits both alike.
+[--start PLACE|X,Y[,YAW_DEG]] [--sim-s S] [--repeat N]
+[--compare render|culling|worker|latency] [--out DIR]`` runs the same lockstep mission
+(oracle perception, the default config) for ``S`` simulated seconds, alternating two
+settings ``N`` times each: ``render``, the oracle's render (``sim.oracle.render_*``:
+160 x 120 TinyRenderer, the default) against the camera's own (640 x 480 on
+``sim.render_backend``, as before); ``culling``, the walls culled per view
+(``sim.wall_chunk_m``, whatever the map's wall boxes) against every wall drawn;
+``worker``, the render worker (``sim.render_worker``) against the render in process;
+``latency``, frames delivered 0.1 s after they are taken (``sim.camera_latency_s``)
+against at once (the missions differ: a measure of speed only). It prints the real-time
+factor (simulated / wall seconds, the world's start-up included) of each run, where each
+run ended, and the ratio of the medians. The bear stands out of sight (``north_bay`` by
+default) so every run lasts the whole ``S``. Side by side in one run: the host's load
+hits both alike.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from sim_hal.settings import OracleSettings, Sim
 
 ORACLE = OracleSettings()
 CHUNK_M = Sim().wall_chunk_m
+LATENCY_S = 0.1
 #: --compare: two ``sim`` sections over the default one, the default setting first.
 COMPARISONS: dict[str, dict[str, dict]] = {
     "render": {
@@ -42,6 +47,14 @@ COMPARISONS: dict[str, dict[str, dict]] = {
     "culling": {
         f"walls culled ({CHUNK_M:g} m chunks)": {"cull_min_wall_boxes": 0},
         "every wall drawn": {"wall_chunk_m": 0.0},
+    },
+    "worker": {
+        "render worker": {"render_worker": True},
+        "render in process": {"render_worker": False},
+    },
+    "latency": {
+        f"camera latency {LATENCY_S:g} s": {"camera_latency_s": LATENCY_S},
+        "no camera latency": {"camera_latency_s": 0.0},
     },
 }
 

@@ -28,6 +28,7 @@ from rover_fw.runtime.firmware import Firmware
 from rover_fw.runtime.supervisor import Supervisor
 from sim_hal.oracle import Oracle
 from sim_hal.world.loop import SimLoop
+from sim_hal.world.render_worker import WorkerRender
 from sim_hal.world.world import World
 from statemachine.mission import Mission
 from tests.measure.oracle_rtf import lockstep_mission
@@ -35,7 +36,8 @@ from tests.measure.oracle_rtf import lockstep_mission
 #: (owner, method, label): what gets a timer.
 TIMED: list[tuple[type, str, str]] = [
     (SimLoop, "step", "world loop step (physics, sensors, render)"),
-    (World, "render", "  camera render"),
+    (World, "render_async", "  camera render (drawn, or sent to the worker)"),
+    (WorkerRender, "result", "  waiting for the render worker"),
     (World, "raycast", "  LiDAR ray cast"),
     (Oracle, "perceive", "oracle perception"),
     (Oracle, "truth", "  tile truth"),

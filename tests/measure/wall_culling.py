@@ -26,11 +26,15 @@ def main() -> None:
     with contextlib.ExitStack() as stack:
         worlds = {
             "every wall": World.from_map(
-                args.map, SimSettings(sim={"wall_chunk_m": 0.0}), backend="tiny"
+                args.map,
+                SimSettings(sim={"wall_chunk_m": 0.0, "render_worker": False}),
+                backend="tiny",
             )
         }
         for chunk in args.chunk:
-            config = SimSettings(sim={"wall_chunk_m": chunk, "cull_min_wall_boxes": 0})
+            config = SimSettings(
+                sim={"wall_chunk_m": chunk, "cull_min_wall_boxes": 0, "render_worker": False}
+            )
             worlds[f"{chunk:g} m chunks"] = World.from_map(args.map, config, backend="tiny")
         for world in worlds.values():
             stack.enter_context(world)

@@ -109,7 +109,9 @@ def views_parser(doc: str) -> argparse.ArgumentParser:
 
 def main() -> None:
     args = views_parser(__doc__).parse_args()
-    whole_walls = SimSettings(sim={"wall_chunk_m": 0.0})  # the sides alone, no chunk culling
+    whole_walls = SimSettings(
+        sim={"wall_chunk_m": 0.0, "render_worker": False}
+    )  # sides alone, here
     with (
         World.from_map(args.map, whole_walls, backend="tiny") as culled,
         every_side(),

@@ -13,6 +13,7 @@ from hal.types import ColorOrder
 from rover_fw.config import load_config_text
 from sim_hal.camera import SimCamera
 from sim_hal.clock import SimClock
+from sim_hal.settings import SimSettings
 from sim_hal.world import World
 from sim_hal.world.loop import SimLoop
 
@@ -111,3 +112,41 @@ def test_bgr_order_from_config_flips_channels() -> None:
 def test_bad_optics_are_rejected(world: World) -> None:
     with pytest.raises(ValueError, match="bad optics"):
         SimCamera(world, SimClock(), width=4, height=4)
+
+
+def latency_run(latency_s: float, worker: bool) -> tuple[list[tuple[float, float]], list]:
+    """A turning robot's camera at 5 Hz for 1 s on a loop: (stamp, publish time) of each
+    frame read after every step, and the images."""
+    config = SimSettings(sim={"camera_latency_s": latency_s, "render_worker": worker})
+    with World.open_floor((8.0, 8.0), config, backend="tiny") as w:
+        w.set_robot_pose(-2.0, 0.0, 0.0)
+        w.place_target((0.0, 0.0))
+        t0 = w.time
+        clock = SimClock(start=t0)
+        loop = SimLoop(w, clock, time_step_s=0.01, velocity=lambda: (0.0, 0.0, 1.0))
+        camera = build_device(
+            "camera", "sim:front?width=48&height=32&rate=5", world=w, clock=clock, loop=loop
+        )
+        assert loop.hooks[0] == camera.begin and loop.hooks[-1] == camera.tick
+        times, images = [], []
+        for _ in range(100):
+            now = loop.step()
+            frame = camera.read(timeout=0.0)
+            if frame is not None:
+                times.append((frame.stamp - t0, now - t0))
+                images.append(frame.image)
+        return times, images
+
+
+def test_a_camera_latency_delays_each_frame_and_keeps_its_stamp() -> None:
+    at_once, now_images = latency_run(0.0, worker=True)
+    late, late_images = latency_run(0.05, worker=True)
+    assert [round(s, 2) for s, _ in at_once] == [0.01, 0.2, 0.4, 0.6, 0.8, 1.0]
+    assert [round(s, 2) for s, _ in late] == [0.01, 0.2, 0.4, 0.6, 0.8]  # 1.0 not yet out
+    assert all(p == pytest.approx(s) for s, p in at_once)
+    assert all(p == pytest.approx(s + 0.05) for s, p in late)
+    for a, b in zip(now_images, late_images, strict=False):  # the same views, later
+        assert np.array_equal(a, b)
+    in_process, images = latency_run(0.05, worker=False)
+    assert in_process == late
+    assert all(np.array_equal(a, b) for a, b in zip(images, late_images, strict=True))

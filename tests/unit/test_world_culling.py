@@ -21,8 +21,11 @@ SIZE = (160, 120)
 
 
 def settings(chunk_m: float) -> SimSettings:
-    """Culling at ``chunk_m`` (0: off) on any map, however few its wall boxes."""
-    return SimSettings(sim={"wall_chunk_m": chunk_m, "cull_min_wall_boxes": 0})
+    """Culling at ``chunk_m`` (0: off) on any map, however few its wall boxes, in this
+    process (the tests read the culler; a render worker keeps its own)."""
+    return SimSettings(
+        sim={"wall_chunk_m": chunk_m, "cull_min_wall_boxes": 0, "render_worker": False}
+    )
 
 
 def assert_same(a: Sequence[CameraImage], b: Sequence[CameraImage]) -> None:
@@ -120,7 +123,7 @@ def test_a_tilted_camera_draws_every_wall() -> None:
     poses = [(-1.5, 1.2, 0.0), (-3.0, 0.0, 0.3)]
     images = {}
     for chunk in (0.0, 0.5):
-        sim = {"wall_chunk_m": chunk, "cull_min_wall_boxes": 0}
+        sim = {"wall_chunk_m": chunk, "cull_min_wall_boxes": 0, "render_worker": False}
         config = SimSettings.model_validate({**tilted, "sim": sim})
         with World(corridor(), config, backend="tiny") as world:
             images[chunk] = render_all(world, poses, SIZE)
@@ -148,6 +151,7 @@ def test_chunk_size_zero_or_an_open_map_builds_no_culler() -> None:
     with World(corridor(), settings(0.0), backend="tiny") as world:
         world.render(*SIZE)
         assert world._culler is None
-    with World(corridor(), backend="tiny") as world:  # 7 wall boxes: below the default
+    in_process = SimSettings(sim={"render_worker": False})
+    with World(corridor(), in_process, backend="tiny") as world:  # 7 wall boxes: under the default
         world.render(*SIZE)
         assert world._culler is None and world.config.sim.cull_min_wall_boxes > 7
