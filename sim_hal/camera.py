@@ -241,13 +241,19 @@ class SimCamera(Camera):
         return None
 
     def _on_demand(self) -> None:
-        """No loop drives the camera: render when a frame is due, moving a free clock there."""
+        """No loop drives the camera: render when a frame is due and publish it when its
+        latency is over, moving a free clock to each."""
+        free = not self.clock.driven
         now = self.clock.now()
-        if now + 1e-9 < self._next_due and not self.clock.driven:
-            self.clock.wait_until(self._next_due)
+        if not self._pending:
+            if now + 1e-9 < self._next_due and free:
+                self.clock.wait_until(self._next_due)
+                now = self.clock.now()
+            self._start(now)
+        if self._pending and free:
+            self.clock.wait_until(max(now, self._pending[0][0] + self.latency_s))
             now = self.clock.now()
-        if now + 1e-9 >= self._next_due:
-            self._tick(now)
+        self._deliver(now)
 
     def view(self, seq: int) -> RenderedView | None:
         """The render behind frame ``seq`` while it is among the last few."""

@@ -62,7 +62,7 @@ class Sim(Section):
     wall_chunk_m: Annotated[float, Field(ge=0, le=100)] = 0.5
     cull_min_wall_boxes: Annotated[int, Field(ge=0)] = 2500
     render_worker: bool = True
-    camera_latency_s: Annotated[float, Field(ge=0, le=1)] = 0.0
+    camera_latency_s: Annotated[float, Field(ge=0, le=1)] = 0.1
     unknown_cells: Literal["occupied", "free"] = "occupied"
     near_clip_m: Annotated[float, Field(gt=0, le=1)] = 0.01
     far_clip_m: Annotated[float, Field(gt=1, le=1000)] = 40.0

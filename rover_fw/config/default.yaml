@@ -233,7 +233,7 @@ sim:                                    # the simulated world behind the sim dev
   wall_chunk_m: 0.5                     # TinyRenderer draws only the wall chunks (this size) a level view can see; 0 = every wall
   cull_min_wall_boxes: 2500             # ... on maps of at least this many wall boxes (cluttered ones: on open maps it costs more than it saves)
   render_worker: true                   # TinyRenderer draws in a forked copy of the world while the world steps (in process if it fails)
-  camera_latency_s: 0.0                 # a frame reaches the firmware this long after it is taken (stamped when taken); the worker draws meanwhile
+  camera_latency_s: 0.1                 # a frame reaches the firmware this long after it is taken (stamped then; the rover's CLIP pipeline decides 0.15-0.25 s after); the worker draws meanwhile
   unknown_cells: occupied               # unknown map cells become walls (occupied) or floor (free)
   near_clip_m: 0.01                     # camera near plane (a wall touching the robot stays in view)
   far_clip_m: 40.0                      # camera far plane; farther pixels have depth = this

@@ -5,7 +5,8 @@ checks, perception source, recorder) runs on one thread and one simulated clock:
 world step the newest camera frame goes through the four pipeline stages, and at each
 control period the control tick and then the supervisor tick run, as their threads do
 at ``pipeline.control_rate_hz``. Nothing races, so the same seed gives the same mission;
-perception takes no simulated time (the wire-level mode's decision delay is the host's).
+perception takes no simulated time beyond the sim camera's ``sim.camera_latency_s`` (the
+wire-level mode's decision delay is the host's on top of it).
 Used by ``rover-fw sim --lockstep`` and ``rover-fw eval --lockstep`` (docs/sim.md).
 """
 

@@ -6,7 +6,7 @@ pair, seed and settings must give the same mission: outcome, every trajectory sa
 the transitions. Two runs of the bundled warehouse mission (bear in view from the start,
 about 13 s simulated) are compared here; a different seed must give a different one, so
 the comparison can fail. The render worker (``sim.render_worker``) changes nothing: the
-mission drawn in process is the same, with and without a camera latency.
+mission drawn in process is the same, with the camera's latency and without it.
 """
 
 from __future__ import annotations
@@ -45,9 +45,9 @@ def runs(bundled_map: Path, tmp_path_factory: pytest.TempPathFactory) -> list:
     result = [mission(bundled_map, out / f"run{i}", seed) for i, seed in enumerate((0, 0, 5))]
     here = {"render_worker": False}
     result.append(mission(bundled_map, out / "in-process", 0, **here))
-    late = {"camera_latency_s": 0.1}
-    result.append(mission(bundled_map, out / "late", 0, **late))
-    result.append(mission(bundled_map, out / "late-in-process", 0, **late, **here))
+    at_once = {"camera_latency_s": 0.0}
+    result.append(mission(bundled_map, out / "at-once", 0, **at_once))
+    result.append(mission(bundled_map, out / "at-once-in-process", 0, **at_once, **here))
     assert {t.name for t in threading.enumerate()} <= before | {"MainThread"}
     assert not multiprocessing.active_children()  # every render worker stopped
     return result

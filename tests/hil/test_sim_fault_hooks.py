@@ -156,10 +156,12 @@ def test_the_camera_goes_black_and_slows_down() -> None:
     pytest.importorskip("pybullet")
     from sim_hal.camera import SimCamera
     from sim_hal.clock import SimClock
+    from sim_hal.settings import SimSettings
     from sim_hal.world import World
     from sim_hal.world.loop import SimLoop
 
-    with World.open_floor((6.0, 6.0), backend="tiny") as world:
+    at_once = SimSettings(sim={"camera_latency_s": 0.0})  # each frame counted when taken
+    with World.open_floor((6.0, 6.0), at_once, backend="tiny") as world:
         world.set_robot_pose(-2.0, 0.0, 0.0)
         clock = SimClock(start=world.time)
         loop = SimLoop(world, clock, time_step_s=0.01)

@@ -20,7 +20,9 @@ from sim_hal.world.loop import SimLoop
 
 @pytest.fixture(scope="module")
 def world() -> Iterator[World]:
-    with World.open_floor((8.0, 8.0), backend="tiny") as w:
+    """A frame is published when taken (the latency has its own test below)."""
+    at_once = SimSettings(sim={"camera_latency_s": 0.0})
+    with World.open_floor((8.0, 8.0), at_once, backend="tiny") as w:
         w.set_robot_pose(-2.0, 0.0, 0.0)
         w.place_target((0.0, 0.0))
         yield w
@@ -150,3 +152,14 @@ def test_a_camera_latency_delays_each_frame_and_keeps_its_stamp() -> None:
     in_process, images = latency_run(0.05, worker=False)
     assert in_process == late
     assert all(np.array_equal(a, b) for a, b in zip(images, late_images, strict=True))
+
+
+def test_on_demand_a_free_clock_moves_on_to_each_frames_delivery() -> None:
+    config = SimSettings(sim={"camera_latency_s": 0.05})
+    with World.open_floor((6.0, 6.0), config, backend="tiny") as w:
+        clock = SimClock(start=10.0)
+        camera = SimCamera(w, clock, width=32, height=24, rate_hz=10.0)
+        first, second = camera.read(), camera.read()
+        assert first is not None and second is not None
+        assert (first.stamp, second.stamp) == pytest.approx((10.0, 10.1))
+        assert clock.now() == pytest.approx(10.15)  # the second frame's delivery
