@@ -1,5 +1,7 @@
 """Timings of the sim world on this machine: renders per backend and size, steps, ray casts,
-the oracle's render of the paper's scene with the walls culled and not.
+the oracle's render of the paper's scene with the walls culled and not, and a lockstep
+oracle mission with the render in process, in the render worker, and in the worker with
+the camera's latency.
 
 Run with ``make bench`` (``pytest tests/bench --benchmark-only --benchmark-enable``);
 skipped in the normal test run. docs/sim.md quotes the numbers.
@@ -28,7 +30,8 @@ def warehouse(backend: str) -> World:
     """One bundled-warehouse world per backend, the bear 3 m ahead of the start."""
     if backend not in _worlds:
         try:
-            world = World.from_map(BUNDLED_MAP, backend=backend)  # type: ignore[arg-type]
+            here = SimSettings(sim={"render_worker": False})  # the render itself, no pipe
+            world = World.from_map(BUNDLED_MAP, here, backend=backend)  # type: ignore[arg-type]
         except RenderBackendError as exc:
             pytest.skip(f"{backend}: {exc}")
         start = world.places["start"]
@@ -108,3 +111,31 @@ def test_oracle_render_of_the_paper_scene(benchmark, chunk: float) -> None:
         benchmark.group = "oracle render, paper's scene, 20 views"
         images = benchmark.pedantic(render_all, (world, poses, (160, 120)), rounds=3)
     assert len(images) == 20 and all(img.seg.max() >= 0 for img in images)
+
+
+MISSION_S = 20.0
+
+
+@pytest.mark.parametrize(
+    "sim",
+    [
+        {"render_worker": False, "camera_latency_s": 0.0},
+        {"render_worker": True, "camera_latency_s": 0.0},
+        {"render_worker": True, "camera_latency_s": 0.1},
+    ],
+    ids=["in-process", "worker", "worker-latency-0.1"],
+)
+def test_lockstep_oracle_mission(benchmark, tmp_path: Path, sim: dict) -> None:
+    """20 simulated seconds of the bundled map's mission to ``north_bay`` (one group: the
+    wall seconds of each; RTF = 20 / them)."""
+    from tests.measure.oracle_rtf import lockstep_mission
+
+    benchmark.group = f"lockstep oracle mission, bundled map, {MISSION_S:g} s simulated"
+    runs = iter(range(100))
+    simulated, _, _ = benchmark.pedantic(
+        lambda: lockstep_mission(
+            BUNDLED_MAP, "north_bay", MISSION_S, tmp_path / str(next(runs)), sim=sim
+        ),
+        rounds=2,
+    )
+    assert simulated == pytest.approx(MISSION_S, abs=0.1)
