@@ -19,6 +19,7 @@ import contextlib
 import logging
 import multiprocessing
 import os
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -103,6 +104,7 @@ class RenderWorker:
         self._sent = 0
         self._received = 0
         self._ready: dict[int, CameraImage] = {}
+        self._reading = threading.Lock()
 
     def fork(self, draw: Callable[[RenderRequest], CameraImage]) -> None:
         """Fork the child that serves ``draw``; called on the thread that owns the client,
@@ -127,15 +129,17 @@ class RenderWorker:
         return self._sent
 
     def collect(self, seq: int) -> CameraImage:
-        """The image of view ``seq``, receiving the ones before it on the way."""
-        while seq not in self._ready:
-            if self.failed is not None or self._conn is None:
-                raise RenderWorkerError(self.failed or "render worker closed")
-            if self._received >= self._sent:
-                raise RenderWorkerError(f"view {seq} was never sent")
-            self._ready[self._received + 1] = self._receive()
-            self._received += 1
-        return self._ready.pop(seq)
+        """The image of view ``seq``, receiving the ones before it on the way (one thread
+        at a time reads the pipe: another thread's render may be waited for too)."""
+        with self._reading:
+            while seq not in self._ready:
+                if self.failed is not None or self._conn is None:
+                    raise RenderWorkerError(self.failed or "render worker closed")
+                if self._received >= self._sent:
+                    raise RenderWorkerError(f"view {seq} was never sent")
+                self._ready[self._received + 1] = self._receive()
+                self._received += 1
+            return self._ready.pop(seq)
 
     def _receive(self) -> CameraImage:
         assert self._conn is not None

@@ -6,6 +6,7 @@ import logging
 import os
 import signal
 import socket
+import threading
 
 import numpy as np
 import pytest
@@ -146,3 +147,29 @@ def test_the_worker_keeps_none_of_the_parents_sockets_open() -> None:
             assert w._worker._process.is_alive()
     finally:
         peer.close()
+
+
+def test_two_threads_rendering_at_once_each_get_their_own_view() -> None:
+    with world(False) as here:
+        x, y, _ = random_views(here, 1, 8)[0]
+        here.set_robot_pose(x, y, 0.0)
+        views = [((x, y, 0.3), (x + 1.0, y, 0.3)), ((x, y, 0.3), (x - 1.0, y, 0.3))]
+        reference = [here.render(*SIZE, eye=eye, look_at=look) for eye, look in views]
+    with world(True) as w:
+        w.set_robot_pose(x, y, 0.0)
+        got: dict[int, list[CameraImage]] = {0: [], 1: []}
+
+        def draw(k: int) -> None:
+            eye, look = views[k]
+            got[k] = [w.render(*SIZE, eye=eye, look_at=look) for _ in range(15)]
+
+        threads = [threading.Thread(target=draw, args=(k,)) for k in (0, 1)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(60.0)
+        assert w._worker is not None and w._worker.failed is None
+    for k in (0, 1):
+        assert len(got[k]) == 15
+        for image in got[k]:
+            assert_same(image, reference[k])
