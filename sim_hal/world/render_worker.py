@@ -75,7 +75,7 @@ class WorkerRender:
         worker: RenderWorker,
         seq: int,
         request: RenderRequest,
-        fallback: Callable[[RenderRequest], CameraImage],
+        fallback: Callable[[RenderRequest, RenderWorkerError], CameraImage],
     ) -> None:
         self.worker = worker
         self.seq = seq
@@ -88,8 +88,7 @@ class WorkerRender:
             try:
                 self._image = self.worker.collect(self.seq)
             except RenderWorkerError as exc:
-                log.warning("render worker failed (%s); drawing in process from now on", exc)
-                self._image = self.fallback(self.request)
+                self._image = self.fallback(self.request, exc)
         return self._image
 
 
@@ -153,6 +152,15 @@ class RenderWorker:
             self._fail(reply)
         rgb, seg, depth = reply
         return CameraImage(rgb, seg, depth)
+
+    def retire(self) -> None:
+        """Receive every view still being drawn (their renders keep their images), then
+        stop: the scene changed, and a frame taken before the change shows it as it was."""
+        with self._reading, contextlib.suppress(RenderWorkerError):
+            while self.failed is None and self._conn is not None and self._received < self._sent:
+                self._ready[self._received + 1] = self._receive()
+                self._received += 1
+        self.close()
 
     def _fail(self, why: str) -> NoReturn:
         self.failed = why

@@ -450,10 +450,16 @@ class World:
             worker = self._render_worker()
             if worker is not None:
                 try:
-                    return WorkerRender(worker, worker.submit(request), request, self._draw_here)
+                    return WorkerRender(worker, worker.submit(request), request, self._draw_instead)
                 except RenderWorkerError as exc:
                     self._worker_failed(exc)
             return DrawnRender(self._draw_here(request))
+
+    def _draw_instead(self, request: RenderRequest, exc: RenderWorkerError) -> CameraImage:
+        """A render the worker failed: drawn here, and every render after it."""
+        with self._lock:
+            self._worker_failed(exc)
+            return self._draw_here(request)
 
     def _draw_here(self, request: RenderRequest) -> CameraImage:
         """Draw in this process (on the GL thread)."""
@@ -496,7 +502,7 @@ class World:
             return None
         version = self.scene.version
         if self._worker is not None and self._worker.version != version:
-            self._worker.close()
+            self._worker.retire()
             self._worker = None
         if self._worker is None:
             worker = RenderWorker(version)

@@ -77,11 +77,14 @@ def test_a_body_added_after_the_fork_is_drawn_by_a_new_worker() -> None:
         w.render(*SIZE)
         first = w._worker
         assert first is not None
+        before = w.render_async(*SIZE)  # taken before the bear is there, not yet waited for
         ahead = (start.x + 1.2 * np.cos(start.yaw or 0.0), start.y + 1.2 * np.sin(start.yaw or 0.0))
         target = w.place_target(ahead)
         image = w.render(*SIZE)
         assert w._worker is not first and first._conn is None  # the old one was stopped
         assert (image.seg == target.id).any()
+        assert not (before.result().seg == target.id).any()  # drawn by the old one, as it was
+        assert w._worker.failed is None and not w._worker_off
 
 
 def kill_child(w: World) -> None:
@@ -107,20 +110,18 @@ def test_a_dead_worker_costs_no_frame(caplog: pytest.LogCaptureFixture) -> None:
         assert w._worker is None and w._worker_off
 
 
-def test_a_render_that_fails_in_the_worker_is_drawn_in_process(
-    caplog: pytest.LogCaptureFixture,
-) -> None:
+def test_a_render_that_fails_in_the_worker_is_drawn_in_process() -> None:
     def draw(request: RenderRequest) -> CameraImage:
         raise RuntimeError("no such body")
 
     drawn = CameraImage(np.zeros((2, 2, 3), np.uint8), np.zeros((2, 2), np.int32), np.ones((2, 2)))
+    why: list[Exception] = []
     worker = RenderWorker(0)
     worker.fork(draw)
     view = RenderRequest(*SIZE, (0.0, 0.0, 0.3), (1.0, 0.0, 0.3), 1.0, 45.0, (0.0, 0.0))
-    pending = WorkerRender(worker, worker.submit(view), view, lambda request: drawn)
-    with caplog.at_level(logging.WARNING):
-        assert pending.result() is drawn
-    assert "RuntimeError: no such body" in caplog.text
+    pending = WorkerRender(worker, worker.submit(view), view, lambda r, e: why.append(e) or drawn)
+    assert pending.result() is drawn
+    assert "RuntimeError: no such body" in str(why[0])
     assert worker.failed and worker._process is None  # stopped on the first failure
 
 
