@@ -108,6 +108,8 @@ class RenderWorker:
     def fork(self, draw: Callable[[RenderRequest], CameraImage]) -> None:
         """Fork the child that serves ``draw``; called on the thread that owns the client,
         so the child's only thread is that one (the engine's GL-thread checks hold)."""
+        if multiprocessing.current_process().daemon:
+            raise RenderWorkerError("a daemonic process (a multiprocessing.Pool's) has no children")
         ctx = multiprocessing.get_context("fork")
         parent, child = ctx.Pipe()
         process = ctx.Process(target=_serve, args=(child, parent, draw), daemon=True)

@@ -508,7 +508,7 @@ class World:
             worker = RenderWorker(version)
             try:
                 self.engine.on_gl(worker.fork, self._draw_in_worker)
-            except (OSError, ValueError) as exc:
+            except (OSError, ValueError, RenderWorkerError) as exc:
                 self._worker_failed(exc)
                 return None
             self._worker = worker

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
 import signal
 import socket
@@ -174,3 +175,15 @@ def test_two_threads_rendering_at_once_each_get_their_own_view() -> None:
         assert len(got[k]) == 15
         for image in got[k]:
             assert_same(image, reference[k])
+
+
+def _render_in_a_pool_worker(_: int) -> tuple[bool, bool]:
+    with world(True) as w:
+        image = w.render(*SIZE)
+        return bool((image.seg >= 0).any()), w._worker_off
+
+
+def test_a_daemonic_process_draws_in_process() -> None:
+    with multiprocessing.get_context("fork").Pool(1) as pool:  # its workers are daemonic
+        drawn, off = pool.map(_render_in_a_pool_worker, [0])[0]
+    assert drawn and off
