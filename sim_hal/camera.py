@@ -34,6 +34,7 @@ from hal.interfaces import Camera
 from hal.types import ColorOrder, Frame
 from sim_hal.clock import SimClock
 from sim_hal.world.engine import CameraImage
+from sim_hal.world.render_worker import DrawnRender
 from sim_hal.world.world import World
 
 FreezeMode = Literal["repeat", "stop", "black"]
@@ -148,9 +149,6 @@ class SimCamera(Camera):
         """Loop hook: render (or, frozen, repeat) a frame when one is due at time ``t``, and
         publish each frame whose ``sim.camera_latency_s`` is over, stamped when it was taken."""
         self._ticking = True
-        self._tick(t)
-
-    def _tick(self, t: float) -> None:
         self._start(t)
         self._deliver(t)
 
@@ -176,8 +174,7 @@ class SimCamera(Camera):
                     self._publish(self._latest.image, stamp, None)
                 continue
             view, eye, yaw = what
-            image = view if isinstance(view, CameraImage) else view.result()
-            self._publish_view(image, eye, yaw, stamp)
+            self._publish_view(view.result(), eye, yaw, stamp)
 
     def capture(self, t: float | None = None) -> Frame:
         """Render now (stamped ``t``, default the clock's time) and make it the newest frame."""
@@ -193,7 +190,7 @@ class SimCamera(Camera):
         view = (image, eye, yaw, pitch, math.radians(self.hfov_deg))
         return self._publish(rgb, stamp, view)
 
-    def _black_view(self) -> tuple[CameraImage, tuple[float, float, float], float]:
+    def _black_view(self) -> tuple[DrawnRender, tuple[float, float, float], float]:
         """A render that saw nothing: no body hit, every pixel at the far plane."""
         eye, _look = self.world.camera_pose()
         shape = (self.height, self.width)
@@ -202,7 +199,7 @@ class SimCamera(Camera):
             np.full(shape, -1, np.int32),
             np.full(shape, self.world.config.sim.far_clip_m, np.float32),
         )
-        return image, eye, self.world.robot_pose().yaw
+        return DrawnRender(image), eye, self.world.robot_pose().yaw
 
     def _publish(self, rgb: Any, stamp: float, view: tuple | None) -> Frame:
         with self._cond:

@@ -25,8 +25,6 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import NoReturn, Protocol
 
-import numpy as np
-
 from sim_hal.world.engine import GL_CALL_TIMEOUT_S, CameraImage, RenderBackendError
 
 log = logging.getLogger(__name__)
@@ -138,9 +136,13 @@ class RenderWorker:
                     raise RenderWorkerError(self.failed or "render worker closed")
                 if self._received >= self._sent:
                     raise RenderWorkerError(f"view {seq} was never sent")
-                self._ready[self._received + 1] = self._receive()
-                self._received += 1
+                self._receive_next()
             return self._ready.pop(seq)
+
+    def _receive_next(self) -> None:
+        """The next view's image into ``_ready`` (under ``_reading``)."""
+        self._ready[self._received + 1] = self._receive()
+        self._received += 1
 
     def _receive(self) -> CameraImage:
         assert self._conn is not None
@@ -160,8 +162,7 @@ class RenderWorker:
         stop: the scene changed, and a frame taken before the change shows it as it was."""
         with self._reading, contextlib.suppress(RenderWorkerError):
             while self.failed is None and self._conn is not None and self._received < self._sent:
-                self._ready[self._received + 1] = self._receive()
-                self._received += 1
+                self._receive_next()
         self.close()
 
     def _fail(self, why: str) -> NoReturn:
@@ -207,7 +208,7 @@ def _serve(
             except Exception as exc:  # reported to the parent, which draws in process
                 conn.send(f"render failed in the worker: {type(exc).__name__}: {exc}")
                 continue
-            conn.send((image.rgb, image.seg, np.asarray(image.depth)))
+            conn.send((image.rgb, image.seg, image.depth))
     finally:
         conn.close()
         os._exit(0)  # nothing of the parent's (threads, atexit hooks) runs in the child

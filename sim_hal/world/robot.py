@@ -76,19 +76,16 @@ class RobotBody:
         self.contacts: deque[Contact] = deque(maxlen=max_contacts)
         self.contact_count = 0
 
-    def _place(self, x: float, y: float) -> None:
+    def place_body(self, x: float, y: float) -> None:
+        """Put the body at (x, y), the robot's pose unchanged (probes, and the render
+        worker's copy of the body following the parent's robot)."""
         self.p.resetBasePositionAndOrientation(
             self.id, (x, y, self.height / 2), (0.0, 0.0, 0.0, 1.0), physicsClientId=self.scene.cid
         )
 
-    def place_body(self, x: float, y: float) -> None:
-        """Put the body at (x, y), the robot's pose unchanged (the render worker's copy
-        of the body follows the parent's robot so)."""
-        self._place(x, y)
-
     def penetration(self, x: float, y: float) -> tuple[int, tuple[float, float]] | None:
         """The deepest obstacle the cylinder at (x, y) penetrates: (body id, unit normal)."""
-        self._place(x, y)
+        self.place_body(x, y)
         r = self.radius
         lo, hi = (x - r, y - r, 0.0), (x + r, y + r, self.height)
         near = self.p.getOverlappingObjects(lo, hi, physicsClientId=self.scene.cid) or []
@@ -104,7 +101,7 @@ class RobotBody:
                     norm = math.hypot(nx, ny)
                     normal = (nx / norm, ny / norm) if norm > 1e-9 else (0.0, 0.0)
                     worst = (depth, body_id, normal)
-        self._place(self.x, self.y)
+        self.place_body(self.x, self.y)
         return None if worst is None else (worst[1], worst[2])
 
     def set_pose(self, x: float, y: float, yaw: float) -> None:
@@ -117,7 +114,7 @@ class RobotBody:
                 f"pick a free spot (radius {self.radius} m)"
             )
         self.x, self.y, self.yaw = x, y, wrap_angle(yaw)
-        self._place(x, y)
+        self.place_body(x, y)
 
     def move(self, t: float, dx: float, dy: float, dyaw: float) -> Motion:
         """Move by a world-frame displacement, turning by ``dyaw`` (a cylinder turns freely)."""
@@ -153,7 +150,7 @@ class RobotBody:
                         sx, sy = sx - along * nx, sy - along * ny
                         continue
                 break
-        self._place(self.x, self.y)
+        self.place_body(self.x, self.y)
         return Motion(self.x, self.y, self.yaw, blocked)
 
     def _approach(self, sx: float, sy: float) -> float:

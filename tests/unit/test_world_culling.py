@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -12,9 +11,9 @@ import pytest
 from rover_fw.cli.bench_table import BUNDLED_MAP
 from sim_hal.settings import SimSettings
 from sim_hal.world import OccupancyMap, World
-from sim_hal.world.engine import CameraImage
 from sim_hal.world.occupancy import OCCUPIED
 from tests.measure.wall_sides import random_views, render_all
+from tests.support.renders import assert_same_renders
 
 PERC = Path(__file__).resolve().parents[2] / "../shared/data/maps/robosim2d_perc/world.yaml"
 SIZE = (160, 120)
@@ -28,19 +27,12 @@ def settings(chunk_m: float) -> SimSettings:
     )
 
 
-def assert_same(a: Sequence[CameraImage], b: Sequence[CameraImage]) -> None:
-    for k, (x, y) in enumerate(zip(a, b, strict=True)):
-        assert np.array_equal(x.seg, y.seg), f"view {k}: segmentation differs"
-        assert np.array_equal(x.depth, y.depth), f"view {k}: depth differs"
-        assert np.array_equal(x.rgb, y.rgb), f"view {k}: colour differs"
-
-
 def compare_on(map_path: Path, poses: list[tuple[float, float, float]], chunk_m: float) -> World:
     """Render ``poses`` with and without culling; assert equal; the culled world, open."""
     with World.from_map(map_path, settings(0.0), backend="tiny") as whole:
         reference = render_all(whole, poses, SIZE)
     culled = World.from_map(map_path, settings(chunk_m), backend="tiny")
-    assert_same(render_all(culled, poses, SIZE), reference)
+    assert_same_renders(render_all(culled, poses, SIZE), reference)
     return culled
 
 
@@ -115,7 +107,7 @@ def test_props_and_target_are_drawn_and_no_chunk_id_reaches_the_segmentation() -
     with World(corridor(), settings(0.0), backend="tiny") as reference:
         reference.add_prop("box", -1.0, 0.0)
         reference.place_target((-0.6, 0.6))
-        assert_same(culled_images, render_all(reference, poses, SIZE))
+        assert_same_renders(culled_images, render_all(reference, poses, SIZE))
 
 
 def test_a_tilted_camera_draws_every_wall() -> None:
@@ -129,7 +121,7 @@ def test_a_tilted_camera_draws_every_wall() -> None:
             images[chunk] = render_all(world, poses, SIZE)
             if chunk:
                 assert world._culler is not None and world._culler.shown.all()
-    assert_same(images[0.5], images[0.0])
+    assert_same_renders(images[0.5], images[0.0])
 
 
 def test_the_rays_copy_of_the_walls_changes_no_lidar_range_and_no_contact() -> None:

@@ -18,6 +18,7 @@ from sim_hal.world import World
 from sim_hal.world.engine import CameraImage
 from sim_hal.world.render_worker import RenderRequest, RenderWorker, WorkerRender
 from tests.measure.wall_sides import random_views
+from tests.support.renders import assert_same_renders
 
 SIZE = (96, 72)
 
@@ -29,8 +30,7 @@ def world(worker: bool) -> World:
 
 
 def assert_same(a: CameraImage, b: CameraImage) -> None:
-    assert np.array_equal(a.seg, b.seg) and np.array_equal(a.depth, b.depth)
-    assert np.array_equal(a.rgb, b.rgb)
+    assert_same_renders([a], [b])
 
 
 def renders(w: World, poses: list[tuple[float, float, float]]) -> list[CameraImage]:
@@ -51,8 +51,7 @@ def test_the_worker_draws_what_the_world_draws_in_process() -> None:
         images = renders(there, poses)
         assert there._worker is not None and there._worker.failed is None
         assert there._culler is None  # the chunks are the child's alone
-    for got, want in zip(images, reference, strict=True):
-        assert_same(got, want)
+    assert_same_renders(images, reference)
 
 
 def test_the_workers_robot_body_follows_the_parents() -> None:
